@@ -1,0 +1,1 @@
+../../models/boom_receiver.urdf

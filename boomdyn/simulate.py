@@ -1,0 +1,460 @@
+"""Time integration of the coupled system with exact EB switching and disconnect events.
+
+The integrator is scipy's DOP853 (or RK45) stepped explicitly: after each step the switching and
+envelope functions are evaluated, and a sign change is located by Brent's method on the step's dense
+output, so events land on the switching surface itself (not on the paper's threshold, section 2.3).
+
+Switching (paper section 2.3):
+- static -> moving when |F12x| reaches F0 (switching function ``F0 - |F12x|``), sliding in the
+  direction of the holding force;
+- moving -> static when u6 reaches zero (``s * u6``) and there |F12x| <= F0; otherwise the EB keeps
+  moving in the new direction.
+After every switch the first step checks that the new mode is consistent (its switching function
+moves away from zero); if not, the switch is undone (a touch of the friction limit is not a slip).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import DOP853, RK45
+from scipy.optimize import brentq
+
+from .kinematics import COORDINATES, I_L, I_PHI, I_THETA, receiver_pose_T, u_from_qdot
+from .params import Envelope
+from .plant import Inputs, Plant
+
+EB_MODES = ("switching", "static", "moving")
+_SOLVERS = {"DOP853": DOP853, "RK45": RK45}
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Integration options.
+
+    rtol, atol : integrator tolerances (atol applies to rad, m, rad/s and m/s alike)
+    method : "DOP853" (default) or "RK45"
+    output_dt : sampling interval of the result [s] (event instants are added)
+    eb_mode : "switching" (paper section 2.3), "static" (never slides) or "moving" (always slides)
+    max_events : a run with more events stops as failed (Zeno guard)
+    """
+
+    rtol: float = 1e-9
+    atol: float = 1e-9
+    method: str = "DOP853"
+    output_dt: float = 0.01
+    eb_mode: str = "switching"
+    max_events: int = 20000
+
+    def __post_init__(self):
+        if self.method not in _SOLVERS:
+            raise ValueError(f"method must be one of {sorted(_SOLVERS)}, got {self.method!r}")
+        if self.eb_mode not in EB_MODES:
+            raise ValueError(f"eb_mode must be one of {EB_MODES}, got {self.eb_mode!r}")
+        for k in ("rtol", "atol", "output_dt"):
+            v = getattr(self, k)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{k} must be a positive finite number, got {v!r}")
+
+
+@dataclass
+class Event:
+    """An event of a run: time [s], kind and a detail text."""
+
+    t: float
+    kind: str  # static_to_moving | moving_to_static | reversal | disconnect | failure
+    detail: str
+
+
+@dataclass
+class SimResult:
+    """A simulated run (n samples).
+
+    Attributes
+    ----------
+    t : (n,) time [s]
+    q : (n, 6) paper coordinates [rad, m], columns ``COORDINATES``
+    v : (n, 6) their rates [rad/s, m/s]
+    u : (n, 6) paper's generalized speeds u1..u6 [rad/s, m/s]
+    nozzle_load_B : (n, 3) fx, fy, fz [N]
+    f12x : (n,) x_B component of F12 [N]
+    eb_state : (n,) "static" / "moving"
+    elevator, rudder : (n,) boom surface deflections [rad]
+    p_TR_T : (n, 3) receiver centre of mass in S_T [m]
+    events : list of :class:`Event`
+    status : "completed", "disconnect" or "failed"
+    message : why the run ended
+    nfev : number of plant evaluations
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    nozzle_load_B: np.ndarray
+    f12x: np.ndarray
+    eb_state: np.ndarray
+    elevator: np.ndarray
+    rudder: np.ndarray
+    p_TR_T: np.ndarray
+    events: list
+    status: str
+    message: str
+    nfev: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def state(self, name: str) -> np.ndarray:
+        """Time history of coordinate ``name`` (e.g. "theta") [rad or m]."""
+        return self.q[:, COORDINATES.index(name)]
+
+    def switches(self) -> list:
+        """The EB switching events."""
+        return [e for e in self.events if e.kind in ("static_to_moving", "moving_to_static",
+                                                     "reversal")]
+
+    CSV_COLUMNS = ("t_s", "phi_deg", "theta_deg", "l_m", "psi_t_deg", "theta_t_deg", "phi_t_deg",
+                   "u1_rad_s", "u2_rad_s", "u3_rad_s", "u4_rad_s", "u5_rad_s", "u6_m_s", "fx_N",
+                   "fy_N", "fz_N", "f12x_N", "eb_state", "elevator_deg", "rudder_deg", "x_R_m",
+                   "y_R_m", "z_R_m")
+
+    def to_csv(self, path=None) -> str:
+        """Write (atomically, via a temporary file and rename) or return the CSV text.
+
+        Angles in degrees, everything else SI; numbers with 12 significant digits (repr-stable, so
+        the same run gives byte-identical files).
+        """
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(self.CSV_COLUMNS)
+        deg = 180.0 / math.pi
+        for k in range(len(self.t)):
+            q = self.q[k]
+            row = [self.t[k], q[0] * deg, q[1] * deg, q[2], q[3] * deg, q[4] * deg, q[5] * deg,
+                   *self.u[k], *self.nozzle_load_B[k], self.f12x[k]]
+            txt = [f"{x:.12g}" for x in row]
+            txt.append(str(self.eb_state[k]))
+            txt += [f"{x:.12g}" for x in (self.elevator[k] * deg, self.rudder[k] * deg,
+                                          *self.p_TR_T[k])]
+            w.writerow(txt)
+        text = buf.getvalue()
+        if path is not None:
+            atomic_write_text(path, text)
+        return text
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and a rename."""
+    path = os.fspath(path)
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class SurfaceHold:
+    """Boom elevator/rudder under a rate command held between controller samples (ZOH).
+
+    Deflection ``d(t) = clip(d_k + r_k (t - t_k), -limit, limit)`` with ``|r_k| <= rate_limit``.
+    """
+
+    def __init__(self, d0: float, limit: float, rate_limit: float):
+        self.t_k, self.d_k, self.r_k = 0.0, float(d0), 0.0
+        self.limit, self.rate_limit = limit, rate_limit
+
+    def value(self, t: float) -> float:
+        d = self.d_k + self.r_k * (t - self.t_k)
+        return min(self.limit, max(-self.limit, d))
+
+    def command(self, t: float, rate: float) -> None:
+        self.d_k = self.value(t)
+        self.t_k = t
+        self.r_k = min(self.rate_limit, max(-self.rate_limit, float(rate)))
+
+
+class _Failure(Exception):
+    pass
+
+
+def initial_mode(plant: Plant, y0, inputs: Inputs, eb_mode: str):
+    """EB mode at the start: slides if l is moving or the holding force exceeds F0."""
+    u6 = float(y0[6 + I_L])
+    if eb_mode == "static":
+        return ("static", 0.0)
+    if u6 != 0.0:
+        return ("moving", 1.0 if u6 > 0 else -1.0)
+    out = plant.evaluate(0.0, y0, ("static", 0.0), inputs)
+    s = 1.0 if out.f12x >= 0 else -1.0
+    if eb_mode == "moving":
+        return ("moving", s)
+    F0 = plant.model.friction.F0
+    return ("moving", s) if abs(out.f12x) > F0 else ("static", 0.0)
+
+
+def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
+             envelope: Envelope | None = None, options: SimOptions | None = None,
+             controller=None, surface_limits=None, progress=None) -> SimResult:
+    """Integrate the coupled system from ``y0 = [q, v]`` (public order) to ``t_final`` [s].
+
+    Parameters
+    ----------
+    plant : :class:`Plant`
+    y0 : (12,) initial coordinates and rates
+    t_final : horizon [s]
+    inputs : control inputs (receiver trim controls, initial boom surface deflections)
+    envelope : disconnect limits (None: no envelope)
+    options : :class:`SimOptions`
+    controller : object with ``dt`` [s] and ``rates(t, fy, fz, elevator, rudder) -> (rate_e,
+        rate_r)`` [rad/s]; run every ``dt`` with zero-order hold (boom ALAS)
+    surface_limits : ((limit_e, rate_e), (limit_r, rate_r)) [rad, rad/s] for the controller
+    progress : optional callable(t) called after each step
+
+    Returns
+    -------
+    SimResult; ``status`` is "completed", "disconnect" or "failed" (samples up to the failure
+    are kept).
+    """
+    opt = options or SimOptions()
+    inputs = inputs or Inputs()
+    F0 = plant.model.friction.F0
+    y = np.array(y0, dtype=float)
+    if y.shape != (12,):
+        raise ValueError(f"y0 must have 12 entries (q, v), got shape {y.shape}")
+    nfev0 = plant.calls
+    if controller is not None:
+        (lim_e, rate_e), (lim_r, rate_r) = surface_limits
+        holds = (SurfaceHold(inputs.boom_elevator, lim_e, rate_e),
+                 SurfaceHold(inputs.boom_rudder, lim_r, rate_r))
+    else:
+        holds = None
+
+    def inputs_at(t):
+        if holds is None:
+            return inputs
+        return Inputs(boom_elevator=holds[0].value(t), boom_rudder=holds[1].value(t),
+                      receiver=inputs.receiver)
+
+    def g_env(y):
+        if envelope is None:
+            return ()
+        q = y[:6]
+        return (q[I_L] - envelope.l_min, envelope.l_max - q[I_L],
+                q[I_THETA] - envelope.theta_min, envelope.theta_max - q[I_THETA],
+                envelope.phi_max - abs(q[I_PHI]))
+
+    env_names = ("l below its minimum", "l above its maximum", "theta below its minimum",
+                 "theta above its maximum", "|phi| above its maximum")
+
+    def g_switch(mode, y, out):
+        if opt.eb_mode != "switching":
+            return None
+        if mode[0] == "static":
+            return F0 - abs(out.f12x)
+        return mode[1] * y[6 + I_L]
+
+    samples_t, samples_y, samples_mode = [], [], []
+    events: list[Event] = []
+    mode = initial_mode(plant, y, inputs, opt.eb_mode)
+    if opt.eb_mode == "static":
+        y[6 + I_L] = 0.0
+    grid_dt = opt.output_dt
+    n_grid = int(math.floor(t_final / grid_dt + 1e-9))
+    next_k = 0  # next grid index to record
+
+    def record_until(t_hi, dense, include_hi=False):
+        nonlocal next_k
+        while next_k <= n_grid and next_k * grid_dt <= t_hi + 1e-12 * max(1.0, t_hi):
+            tk = next_k * grid_dt
+            if tk == t_hi and not include_hi:
+                break
+            samples_t.append(tk)
+            samples_y.append(dense(tk) if dense is not None else y.copy())
+            samples_mode.append(mode)
+            next_k += 1
+
+    status, message = "completed", f"reached t = {t_final:g} s"
+    t = 0.0
+    env0 = g_env(y)
+    for g, name in zip(env0, env_names, strict=False):
+        if g < 0:
+            status, message = "disconnect", f"initial state outside the envelope: {name}"
+    record_until(0.0, None, include_hi=True)
+    if status != "completed":
+        events.append(Event(0.0, "disconnect", message))
+    ctrl_dt = controller.dt if controller is not None else math.inf
+    next_ctrl = 0.0 if controller is not None else math.inf
+    h_prev = None
+    just_switched = None  # the mode we came from, if the segment starts at a switch
+    cache = {}
+
+    def fun(tt, yy):
+        dy, out = plant.derivative(tt, yy, mode, inputs_at(tt))
+        if not np.all(np.isfinite(dy)):
+            raise _Failure(f"non-finite state derivative at t = {tt:.9g} s")
+        cache["t"], cache["y"], cache["out"] = tt, yy, out
+        return dy
+
+    def out_at(tt, yy):
+        if cache.get("t") == tt and np.array_equal(cache.get("y"), yy):
+            return cache["out"]
+        return plant.evaluate(tt, yy, mode, inputs_at(tt))
+
+    try:
+        while status == "completed" and t < t_final:
+            if controller is not None and t >= next_ctrl - 1e-12:
+                out = plant.evaluate(t, y, mode, inputs_at(t))
+                he, hr = holds[0].value(t), holds[1].value(t)
+                re, rr = controller.rates(t, out.nozzle_load_B[1], out.nozzle_load_B[2], he, hr)
+                holds[0].command(t, re)
+                holds[1].command(t, rr)
+                next_ctrl += ctrl_dt
+            t_stop = min(next_ctrl, t_final)
+            solver = _SOLVERS[opt.method](fun, t, y, t_stop, rtol=opt.rtol, atol=opt.atol,
+                                          first_step=min(h_prev, t_stop - t) if h_prev else None)
+            out0 = out_at(t, y)
+            g_sw_old = g_switch(mode, y, out0)
+            g_env_old = g_env(y)
+            first = True
+            while True:
+                msg = solver.step()
+                if solver.status == "failed":
+                    raise _Failure(f"integrator failed at t = {solver.t:.9g} s: {msg}")
+                t_old, t_new, y_new = solver.t_old, solver.t, solver.y
+                if not np.all(np.isfinite(y_new)):
+                    raise _Failure(f"non-finite state at t = {t_new:.9g} s")
+                h_prev = t_new - t_old
+                out_new = out_at(t_new, y_new)
+                g_sw_new = g_switch(mode, y_new, out_new)
+                g_env_new = g_env(y_new)
+                if first and just_switched is not None and g_sw_new is not None \
+                        and g_sw_new < 0.0 and g_sw_old <= 0.0:
+                    # the new mode is inconsistent right after the switch: undo the switch
+                    ev = events.pop()
+                    mode = just_switched
+                    just_switched = None
+                    if ev.kind == "moving_to_static" or ev.kind == "reversal":
+                        y[6 + I_L] = 0.0
+                    break
+                first = False
+                hits = []
+                for i, (go, gn) in enumerate(zip(g_env_old, g_env_new, strict=True)):
+                    if go > 0.0 and gn <= 0.0:
+                        hits.append(("env", i))
+                if g_sw_new is not None and g_sw_old > 0.0 and g_sw_new <= 0.0:
+                    hits.append(("sw", 0))
+                if not hits:
+                    dense = solver.dense_output()
+                    record_until(t_new, dense, include_hi=True)
+                    g_sw_old, g_env_old = g_sw_new, g_env_new
+                    t, y = t_new, y_new.copy()
+                    if progress is not None:
+                        progress(t)
+                    if solver.status == "finished":
+                        just_switched = None
+                        break
+                    continue
+                dense = solver.dense_output()
+
+                def g_of(tt, kind, i, dense=dense, mode=mode):
+                    yy = dense(tt)
+                    if kind == "env":
+                        return g_env(yy)[i]
+                    return g_switch(mode, yy, plant.evaluate(tt, yy, mode, inputs_at(tt)))
+
+                roots = []
+                for kind, i in hits:
+                    ga = g_of(t_old, kind, i)
+                    tr = t_old if ga <= 0 else brentq(g_of, t_old, t_new, args=(kind, i),
+                                                      xtol=1e-14, rtol=4 * np.finfo(float).eps)
+                    roots.append((tr, kind, i))
+                roots.sort()
+                t_e, kind, i = roots[0]
+                y_e = dense(t_e)
+                record_until(t_e, dense, include_hi=False)
+                t, y = t_e, y_e.copy()
+                if kind == "env":
+                    status, message = "disconnect", f"disconnect at t = {t_e:.6f} s: " \
+                                                    f"{env_names[i]}"
+                    events.append(Event(t_e, "disconnect", env_names[i]))
+                    samples_t.append(t_e)
+                    samples_y.append(y.copy())
+                    samples_mode.append(mode)
+                    break
+                prev = mode
+                mode, ev = _switch(plant, t_e, y, mode, inputs_at(t_e), F0)
+                events.append(ev)
+                if len(events) > opt.max_events:
+                    raise _Failure(f"more than {opt.max_events} events by t = {t_e:.9g} s "
+                                   "(chattering)")
+                just_switched = prev
+                samples_t.append(t_e)
+                samples_y.append(y.copy())
+                samples_mode.append(mode)
+                break
+    except _Failure as exc:
+        status, message = "failed", str(exc)
+        events.append(Event(t, "failure", message))
+    except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, FloatingPointError) as exc:
+        status, message = "failed", f"numerical failure at t = {t:.9g} s: {exc}"
+        events.append(Event(t, "failure", message))
+    return _assemble(plant, samples_t, samples_y, samples_mode, events, status, message,
+                     inputs_at, plant.calls - nfev0)
+
+
+def _switch(plant: Plant, t, y, mode, inputs, F0):
+    """Apply paper section 2.3 at a located switching instant; returns (new mode, Event)."""
+    if mode[0] == "static":
+        out = plant.evaluate(t, y, mode, inputs)
+        s = 1.0 if out.f12x >= 0 else -1.0
+        return ("moving", s), Event(t, "static_to_moving",
+                                    f"|F12x| = {abs(out.f12x):.1f} N reached F0; sliding "
+                                    f"{'out' if s > 0 else 'in'}")
+    y[6 + I_L] = 0.0
+    out = plant.evaluate(t, y, ("static", 0.0), inputs)
+    if abs(out.f12x) <= F0:
+        return ("static", 0.0), Event(t, "moving_to_static",
+                                      f"u6 = 0 with |F12x| = {abs(out.f12x):.1f} N <= F0")
+    s = 1.0 if out.f12x >= 0 else -1.0
+    return ("moving", s), Event(t, "reversal", f"u6 = 0 with |F12x| = {abs(out.f12x):.1f} N > "
+                                               f"F0; now sliding {'out' if s > 0 else 'in'}")
+
+
+def _assemble(plant, ts, ys, modes, events, status, message, inputs_at, nfev):
+    n = len(ts)
+    t = np.array(ts, dtype=float)
+    Y = np.array(ys, dtype=float).reshape(n, 12)
+    nl = np.zeros((n, 3))
+    f12x = np.zeros(n)
+    el, ru = np.zeros(n), np.zeros(n)
+    u = np.zeros((n, 6))
+    p = np.zeros((n, 3))
+    g = plant.model.geometry
+    calls = plant.calls
+    for k in range(n):
+        inp = inputs_at(t[k])
+        try:
+            out = plant.evaluate(t[k], Y[k], modes[k], inp)
+            nl[k], f12x[k] = out.nozzle_load_B, out.f12x
+        except Exception:  # a failed state: keep NaN loads, the trajectory stays
+            nl[k], f12x[k] = np.nan, np.nan
+        el[k], ru[k] = inp.boom_elevator, inp.boom_rudder
+        u[k] = u_from_qdot(Y[k, :6], Y[k, 6:])
+        p[k] = receiver_pose_T(Y[k, :6], g.p_TP_T, g.L_FB, g.p_NR_R)[0]
+    plant.calls = calls  # post-processing is not integration work
+    return SimResult(t=t, q=Y[:, :6].copy(), v=Y[:, 6:].copy(), u=u, nozzle_load_B=nl,
+                     f12x=f12x, eb_state=np.array([m[0] for m in modes], dtype=object),
+                     elevator=el, rudder=ru, p_TR_T=p, events=events, status=status,
+                     message=message, nfev=nfev)
