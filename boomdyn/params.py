@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import difflib
 import math
+import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from .errors import ConfigError
 
@@ -87,7 +86,8 @@ class BoomAero:
     diameter: float = _f("fairing_diameter_m", "m", lo=0.0, lo_open=True)  #: [m]
     cd_crossflow: float = _f("crossflow_cn", "-", lo=0.0)  #: crossflow normal-force coeff. [-]
     cf_axial: float = _f("skin_friction_cf", "-", lo=0.0)  #: skin friction on wetted area [-]
-    strip_length: float = _f("strip_length_m", "m", lo=0.0, lo_open=True)  #: strip size [m]
+    n_points: int = field(metadata=dict(key="quadrature_points", kind=int, lo=2, hi=64))
+    """Gauss-Legendre points per boom segment (fixed boom, exposed extension boom) [-]"""
     elevator: Surface = field(metadata=dict(table="elevator"))
     rudder: Surface = field(metadata=dict(table="rudder"))
 
@@ -170,6 +170,11 @@ def _check_value(cls_field, value, source, path):
         if not isinstance(value, bool):
             raise ConfigError(source, path, f"expected true or false, got {value!r}")
         return value
+    if md.get("kind") is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(source, path, f"expected a whole number, got {value!r}")
+        _check_range(md, value, value, source, path)
+        return value
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(source, path, f"expected a number [{md.get('unit') or '-'}], "
                                         f"got {type(value).__name__} {value!r}")
@@ -181,20 +186,24 @@ def _check_value(cls_field, value, source, path):
     return v
 
 
+def _u(unit: str) -> str:
+    return f" {unit}" if unit and unit != "-" else ""
+
+
 def _check_range(md, v, shown, source, path):
     lo, hi, scale = md.get("lo"), md.get("hi"), md.get("scale", 1.0)
     unit = md.get("unit") or ""
     if lo is not None and (v < lo or (md.get("lo_open") and v <= lo)):
         op = ">" if md.get("lo_open") else ">="
-        raise ConfigError(source, path, f"must be {op} {lo / scale:g} {unit}, got {shown!r}")
+        raise ConfigError(source, path, f"must be {op} {lo / scale:g}{_u(unit)}, got {shown!r}")
     if hi is not None and v > hi:
-        raise ConfigError(source, path, f"must be <= {hi / scale:g} {unit}, got {shown!r}")
+        raise ConfigError(source, path, f"must be <= {hi / scale:g}{_u(unit)}, got {shown!r}")
 
 
 def _check_instance(obj, source, path):
     for f in fields(obj):
         md = f.metadata
-        if "table" in md or md.get("kind") is bool:
+        if "table" in md or md.get("kind") in (bool, int):
             continue
         v = getattr(obj, f.name)
         if not math.isfinite(v):

@@ -2,9 +2,8 @@
 
 A plant maps ``(t, y, mode, inputs)`` to state derivatives and the algebraic outputs (nozzle load,
 F12). ``y = [q, v]`` in the public coordinate order, ``mode = (eb_state, direction)``.
-The applied-wrench source is pluggable: ``None`` (gravity only), a callable
-``applied(t, kin, inputs) -> {body: (force_T, moment_T)}``, or the aerodynamics
-(:class:`boomdyn.aerosource.AeroSource`).
+Applied wrenches come from the aerodynamics (:class:`boomdyn.aerosource.AeroSource`), or from a
+callable ``applied(t, kin, inputs) -> {body: (force_T, moment_T)}``, or are absent (gravity only).
 """
 
 from __future__ import annotations
@@ -16,41 +15,52 @@ import numpy as np
 from .coupled import CoupledModel, DynamicsOutput
 
 
+def _receiver_default():
+    return dict(elevator=0.0, aileron=0.0, rudder=0.0, thrust=0.0, alpha_ref=0.0)
+
+
 @dataclass
 class Inputs:
     """Control inputs held by the simulator (SI, radians).
 
     boom_elevator, boom_rudder : boom surface deflections [rad]
-    receiver : dict of receiver trim controls: elevator, aileron, rudder [rad], thrust [N]
+    receiver : receiver trim controls: elevator, aileron, rudder [rad], thrust [N], and alpha_ref
+        [rad], the angle of attack the augmentation holds
     """
 
     boom_elevator: float = 0.0
     boom_rudder: float = 0.0
-    receiver: dict = field(default_factory=lambda: dict(elevator=0.0, aileron=0.0, rudder=0.0,
-                                                        thrust=0.0))
+    receiver: dict = field(default_factory=_receiver_default)
 
 
 class Plant:
-    """Coupled model plus an applied-wrench source."""
+    """Coupled model plus an applied-wrench source (``aero`` or ``applied``, not both)."""
 
-    def __init__(self, model: CoupledModel, applied=None):
+    def __init__(self, model: CoupledModel, aero=None, applied=None):
+        if aero is not None and applied is not None:
+            raise ValueError("give aero or applied, not both")
         self.model = model
+        self.aero = aero
         self.applied = applied
         self.calls = 0
 
     def evaluate(self, t: float, y: np.ndarray, mode, inputs: Inputs) -> DynamicsOutput:
         """Dynamics at ``(t, y)``: accelerations and loads (public order)."""
         self.calls += 1
-        q, v = y[:6], y[6:]
-        eb_state, direction = mode
         m = self.model
-        if self.applied is None:
-            return m.forward_dynamics(q, v, eb_state, None, direction=direction)
-        if hasattr(self.applied, "wrenches_local"):
-            return self.applied.forward(m, t, q, v, eb_state, direction, inputs)
-        kin = m.body_kinematics(q, v)
-        return m.forward_dynamics(q, v, eb_state, self.applied(t, kin, inputs),
-                                  direction=direction)
+        qp, vp = m.to_pin(y[:6]), m.to_pin(y[6:])
+        eb_state, direction = mode
+        if eb_state == "static":
+            vp[m.il] = 0.0
+        kin = m._kinematics(qp, vp)
+        if self.aero is not None:
+            m.set_fext_local(self.aero.wrenches_local(kin, inputs))
+        else:
+            m._set_fext_T(self.applied(t, kin, inputs) if self.applied is not None else None)
+        a = m._solve(qp, vp, eb_state, direction)
+        nl, f12 = m._loads()
+        return DynamicsOutput(qdd=m.from_pin(a), nozzle_load_B=nl, f12_B=f12, f12x=float(f12[0]),
+                              eb_state=eb_state)
 
     def derivative(self, t, y, mode, inputs):
         """dy/dt and the dynamics output."""

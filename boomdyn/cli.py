@@ -1,0 +1,157 @@
+"""Command-line interface: ``boomdyn trim | modes | check | scenarios | run | study | view``.
+
+Bad input (file, key, value) ends with one line on stderr and exit status 2, before anything is
+written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .errors import BoomdynError, ConfigError, TrimError
+
+DEG = math.pi / 180.0
+
+
+def _add_common(p):
+    p.add_argument("--config", metavar="FILE", help="parameter TOML (default: reference)")
+    p.add_argument("--urdf", metavar="FILE", help="URDF of the system (default: packaged)")
+
+
+def _system(args, aero=True):
+    from .system import System
+
+    return System.build(args.config, args.urdf, aero=aero)
+
+
+def _condition_overrides(args, system):
+    from .params import FlightCondition, ReceiverPosition, build_dataclass
+
+    f, r = system.config.flight, system.config.receiver_position
+    flight = build_dataclass(FlightCondition, dict(
+        altitude_m=args.altitude_m if args.altitude_m is not None else f.altitude,
+        mach=args.mach if args.mach is not None else f.mach), "<command line>", "flight.")
+    rp = build_dataclass(ReceiverPosition, dict(
+        x_m=args.receiver_x_m if args.receiver_x_m is not None else r.x,
+        y_m=args.receiver_y_m if args.receiver_y_m is not None else r.y,
+        z_m=args.receiver_z_m if args.receiver_z_m is not None else r.z),
+        "<command line>", "receiver_position.")
+    return flight, rp
+
+
+def _add_condition(p):
+    p.add_argument("--altitude-m", type=float, help="pivot altitude [m]")
+    p.add_argument("--mach", type=float, help="flight Mach number")
+    p.add_argument("--receiver-x-m", type=float, help="receiver CG x from the pivot, S_T [m]")
+    p.add_argument("--receiver-y-m", type=float, help="receiver CG y from the pivot, S_T [m]")
+    p.add_argument("--receiver-z-m", type=float, help="receiver CG z from the pivot, S_T [m]")
+
+
+def cmd_trim(args) -> int:
+    from .trim import trim
+
+    system = _system(args)
+    flight, rp = _condition_overrides(args, system)
+    res = trim(system, flight, rp)
+    d = res.to_dict()
+    if args.json:
+        print(json.dumps(d, indent=2, sort_keys=True))
+    else:
+        for k in sorted(d):
+            print(f"{k:28s} {d[k]}")
+    if not res.success:
+        print(f"boomdyn trim: {res.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_modes(args) -> int:
+    from .modes import analyze, classify_coupled
+    from .trim import trim
+
+    system = _system(args)
+    flight, rp = _condition_overrides(args, system)
+    tr = trim(system, flight, rp)
+    if not tr.success:
+        print(f"boomdyn modes: {tr.message}", file=sys.stderr)
+        return 1
+    system = system.with_condition(flight, rp)
+    lins = analyze(system, tr)
+    if args.json:
+        out = []
+        for lin in lins:
+            for m in lin.modes:
+                out.append(dict(linearization=lin.label, real=m.eigenvalue.real,
+                                imag=m.eigenvalue.imag, frequency_rad_s=m.frequency,
+                                damping=m.damping,
+                                time_to_double_or_half_s=m.time_to_double_or_half,
+                                stable=m.stable, dominant=list(m.dominant),
+                                name=m.name or classify_coupled(m)))
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"trim: theta {tr.q[1] / DEG:.2f} deg, theta_t {tr.q[4] / DEG:.2f} deg, "
+          f"l {tr.q[2]:.3f} m, F12x {tr.f12x:.0f} N")
+    for lin in lins:
+        print(f"\n== {lin.label}")
+        print("   eigenvalue [1/s]       natural freq.     damping     time to double/half      "
+              "dominant coordinates")
+        for m in lin.modes:
+            if not m.name:
+                m.name = classify_coupled(m)
+            print("  ", m.line())
+    print("\nUnstable modes are explained in docs/modes.md.")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="boomdyn", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("trim", help="trim the coupled system")
+    _add_common(p)
+    _add_condition(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_trim)
+    p = sub.add_parser("modes", help="linearize at trim and print the modes")
+    _add_common(p)
+    _add_condition(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_modes)
+    for name, mod in (("check", "check"), ("scenarios", "study"), ("run", "study"),
+                      ("study", "study"), ("view", "viewcmd")):
+        try:
+            module = __import__(f"boomdyn.{mod}", fromlist=["register"])
+        except ImportError:
+            continue
+        reg = getattr(module, f"register_{name}", None)
+        if reg is not None:
+            reg(sub, _add_common)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0) if exc.code not in (None, 0) else 0
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"boomdyn: error: {exc}", file=sys.stderr)
+        return 2
+    except TrimError as exc:
+        print(f"boomdyn: trim failed: {exc}", file=sys.stderr)
+        return 1
+    except BoomdynError as exc:
+        print(f"boomdyn: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("boomdyn: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,252 @@
+"""Linearization about trim and modal analysis.
+
+Coupled system, EB static: state ``x = [q_free, v_free]`` (10), l locked at its trimmed value.
+Coupled system, EB moving: state ``x = [q, v]`` (12); the telescope force is the trimmed holding
+force plus the viscous part of paper Eq. 14, ``Q_l = -F12x_trim - Fk u6``, so trim stays an
+equilibrium and the friction's damping is kept (the Coulomb part is a constant at the linear level).
+Free receiver: a rigid body with the same aerodynamics, gravity and thrust, state
+``[u, v, w, p, q, r, phi, theta, psi]`` (body axes, 3-2-1 Euler angles).
+
+Jacobians are central finite differences of the nonlinear right-hand side; the tests check them
+against a finite-difference step of the nonlinear model itself.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import root
+
+from aero.receiver import StabilityDerivativeReceiver
+
+from .coupled import CoupledModel
+from .kinematics import COORDINATES, I_L
+from .params import Friction
+from .plant import Plant
+from .system import System
+from .trim import TrimResult
+
+FREE = [i for i in range(6) if i != I_L]
+FREE_RECEIVER_STATES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "psi")
+_LONG = {"u", "w", "q", "theta"}
+
+
+@dataclass
+class Mode:
+    """One eigenvalue of a linearization.
+
+    eigenvalue [1/s]; frequency: undamped natural frequency [rad/s]; damping: ratio [-];
+    time_to_double_or_half [s] (ln 2 / |Re|, "double" if unstable); dominant: state names by
+    weight; name: a recognized mode name where one applies.
+    """
+
+    eigenvalue: complex
+    frequency: float
+    damping: float
+    time_to_double_or_half: float
+    stable: bool
+    dominant: tuple
+    name: str = ""
+
+    def line(self) -> str:
+        lam = self.eigenvalue
+        lam_txt = f"{lam.real:+9.4f} {lam.imag:+9.4f}j"
+        t = self.time_to_double_or_half
+        tt = "inf" if math.isinf(t) else f"{t:8.2f}"
+        kind = "double" if not self.stable else "half"
+        return (f"{lam_txt}  wn {self.frequency:7.3f} rad/s  zeta {self.damping:+7.3f}  "
+                f"t_{kind} {tt} s  {'STABLE  ' if self.stable else 'UNSTABLE'}  "
+                f"{self.name:12s} {', '.join(self.dominant)}")
+
+
+@dataclass
+class Linearization:
+    """x' = A x about an equilibrium; ``states`` names the entries of x."""
+
+    A: np.ndarray
+    states: tuple
+    x0: np.ndarray
+    modes: list
+    label: str
+
+
+def jacobian(f, x0, steps):
+    """Central-difference Jacobian of f at x0 with per-entry steps."""
+    f0 = f(x0)
+    J = np.zeros((len(f0), len(x0)))
+    for j, h in enumerate(steps):
+        e = np.zeros(len(x0))
+        e[j] = h
+        J[:, j] = (f(x0 + e) - f(x0 - e)) / (2 * h)
+    return J
+
+
+def modes_of(A, states, n_pos) -> list:
+    """Modes of A; dominance from the position-like part of each eigenvector (first n_pos)."""
+    lam, V = np.linalg.eig(A)
+    order = np.lexsort((np.abs(lam.imag), -lam.real))
+    out = []
+    seen = set()
+    for k in order:
+        lv = lam[k]
+        if lv.imag < -1e-12:
+            continue  # report each complex pair once (positive imaginary part)
+        key = (round(lv.real, 9), round(abs(lv.imag), 9))
+        if key in seen:
+            continue
+        seen.add(key)
+        vec = np.abs(V[:, k])
+        # rates carry the same shape as positions times |lambda|: use both, normalized
+        w = vec[:n_pos] + (vec[n_pos:2 * n_pos] / max(abs(lv), 1e-9) if len(vec) >= 2 * n_pos
+                           else 0)
+        idx = np.argsort(-w)
+        dom = tuple(states[i] for i in idx[:3] if w[i] > 0.2 * w[idx[0]])
+        wn = abs(lv)
+        zeta = -lv.real / wn if wn > 0 else 1.0
+        t = math.log(2) / abs(lv.real) if lv.real != 0 else math.inf
+        out.append(Mode(eigenvalue=complex(lv), frequency=wn, damping=zeta,
+                        time_to_double_or_half=t, stable=lv.real < 0, dominant=dom))
+    return out
+
+
+def linearize_coupled(system: System, tr: TrimResult, eb_state: str) -> Linearization:
+    """Linearize the coupled system about a trim (``eb_state`` "static" or "moving")."""
+    model = system.model
+    inputs = tr.inputs
+    q0 = tr.q
+    if eb_state == "static":
+        plant = system.plant
+
+        def f(x):
+            q = q0.copy()
+            q[FREE] = x[:5]
+            v = np.zeros(6)
+            v[FREE] = x[5:]
+            out = plant.evaluate(0.0, np.r_[q, v], ("static", 0.0), inputs)
+            return np.r_[x[5:], out.qdd[FREE]]
+
+        x0 = np.r_[q0[FREE], np.zeros(5)]
+        names = tuple(COORDINATES[i] for i in FREE)
+        n_pos = 5
+    else:
+        s = 1.0 if tr.f12x >= 0 else -1.0
+        fr = Friction(F0=abs(tr.f12x), Fk=model.friction.Fk)
+        m2 = CoupledModel(model.mb, fr)
+        plant = Plant(m2, aero=system.aero)
+
+        def f(x):
+            out = plant.evaluate(0.0, x, ("moving", s), inputs)
+            return np.r_[x[6:], out.qdd]
+
+        x0 = np.r_[q0, np.zeros(6)]
+        names = COORDINATES
+        n_pos = 6
+    steps = np.r_[np.full(n_pos, 1e-6), np.full(n_pos, 1e-6)]
+    A = jacobian(f, x0, steps)
+    label = f"coupled, EB {eb_state}" + ("" if system.config.augmentation.enabled
+                                         else ", bare airframe")
+    return Linearization(A=A, states=names, x0=x0, modes=modes_of(A, names, n_pos), label=label)
+
+
+class FreeReceiver:
+    """The receiver alone: rigid body with its aerodynamics, thrust and gravity (S_R body axes)."""
+
+    def __init__(self, system: System, augmentation=None):
+        cfg = system.config
+        g = system.model.geometry
+        self.m = g.masses[2]
+        self.J = np.array(g.inertias[2])
+        self.Jinv = np.linalg.inv(self.J)
+        self.rho, self.V = system.aero.rho, system.aero.speed
+        aug = augmentation if augmentation is not None else cfg.augmentation
+        self.model = StabilityDerivativeReceiver(cfg.receiver_aero, aug)
+        self.controls = None
+
+    def rhs(self, x, controls):
+        u, v, w, p, q, r, ph, th, ps = x
+        vb, om = np.array([u, v, w]), np.array([p, q, r])
+        F, M = self.model.wrench(vb, om, self.rho, controls)
+        g = 9.80665
+        grav = g * np.array([-math.sin(th), math.sin(ph) * math.cos(th),
+                             math.cos(ph) * math.cos(th)])
+        vdot = F / self.m + grav - np.cross(om, vb)
+        omdot = self.Jinv @ (M - np.cross(om, self.J @ om))
+        sp, cp, tt, ct = math.sin(ph), math.cos(ph), math.tan(th), math.cos(th)
+        eul = np.array([p + (q * sp + r * cp) * tt, q * cp - r * sp, (q * sp + r * cp) / ct])
+        return np.r_[vdot, omdot, eul]
+
+    def trim(self):
+        """Level flight: (alpha, elevator, thrust) with u, w from alpha; returns (x0, controls)."""
+        def res(z):
+            al, de, T = z
+            ctrl = dict(elevator=de, aileron=0.0, rudder=0.0, thrust=T, alpha_ref=al)
+            x = np.array([self.V * math.cos(al), 0, self.V * math.sin(al), 0, 0, 0, 0, al, 0])
+            d = self.rhs(x, ctrl)
+            return np.array([d[0], d[2], d[4]])
+
+        sol = root(res, [0.03, -0.03, 1e4], method="hybr", options=dict(xtol=1e-14))
+        al, de, T = sol.x
+        ctrl = dict(elevator=de, aileron=0.0, rudder=0.0, thrust=T, alpha_ref=al)
+        x0 = np.array([self.V * math.cos(al), 0, self.V * math.sin(al), 0, 0, 0, 0, al, 0])
+        return x0, ctrl
+
+    def linearize(self) -> Linearization:
+        x0, ctrl = self.trim()
+        steps = np.r_[np.full(3, 1e-4), np.full(3, 1e-6), np.full(3, 1e-6)]
+        A = jacobian(lambda x: self.rhs(x, ctrl), x0, steps)
+        modes = modes_of(_free_scaled(A, self.V), FREE_RECEIVER_STATES, 9)
+        _name_free_modes(modes)
+        label = "free receiver" + ("" if self.model.sas.enabled else ", bare airframe")
+        return Linearization(A=A, states=FREE_RECEIVER_STATES, x0=x0, modes=modes, label=label)
+
+
+def _free_scaled(A, V):
+    """Same eigenvalues, velocities scaled to angles (u/V ...) so that dominance compares like
+    with like."""
+    S = np.diag(np.r_[np.full(3, 1.0 / V), np.ones(6)])
+    return S @ A @ np.linalg.inv(S)
+
+
+def _name_free_modes(modes):
+    for m in modes:
+        lon = sum(1 for d in m.dominant if d in _LONG) >= max(1, len(m.dominant) / 2)
+        if abs(m.eigenvalue) < 1e-7:
+            m.name = "heading" if "psi" in m.dominant else "neutral"
+        elif m.eigenvalue.imag > 1e-9:
+            if lon:
+                m.name = "short period" if m.frequency > 0.5 else "phugoid"
+            else:
+                m.name = "dutch roll"
+        else:
+            if lon:
+                m.name = "longitudinal"
+            else:
+                m.name = "roll" if abs(m.eigenvalue.real) > 0.5 else "spiral"
+
+
+def analyze(system: System, tr: TrimResult) -> list:
+    """All linearizations an engineer asks for at trim: free receiver (bare, augmented), coupled
+    static/moving (augmented as configured, and bare airframe)."""
+    out = []
+    bare_aug = replace(system.config.augmentation, enabled=False)
+    out.append(FreeReceiver(system, bare_aug).linearize())
+    out.append(FreeReceiver(system).linearize())
+    for st in ("static", "moving"):
+        out.append(linearize_coupled(system, tr, st))
+    bare_cfg = replace(system.config, augmentation=bare_aug)
+    bare = System.build(bare_cfg)
+    bare.model = system.model
+    for st in ("static", "moving"):
+        out.append(linearize_coupled(bare, tr, st))
+    return out
+
+
+def classify_coupled(mode: Mode) -> str:
+    """longitudinal / lateral / telescope from the dominant coordinates."""
+    lat = {"phi", "psi_t", "phi_t"}
+    if mode.dominant and mode.dominant[0] == "l":
+        return "telescope"
+    n_lat = sum(1 for d in mode.dominant if d in lat)
+    return "lateral" if n_lat > len(mode.dominant) / 2 else "longitudinal"

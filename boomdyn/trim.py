@@ -1,0 +1,207 @@
+"""Trim of the coupled system (paper section 3: "after trimming, nozzle loads are nearly zero").
+
+Unknowns (12): the six coordinates, boom elevator and rudder, receiver elevator, aileron, rudder and
+thrust. Equations (12): the five free accelerations of the static-EB model vanish, the nozzle load
+vanishes (boom and receiver each trimmed on their own, as the paper reports), the receiver centre
+of mass is at the requested place relative to the pivot (3), and the receiver's wings are level
+relative to the tanker (removes the sideslip/bank freedom of a symmetric trim). The augmentation's
+reference angle of attack is the trimmed one, so the augmentation adds nothing at trim.
+The EB must then hold statically: |F12x| < F0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import root
+
+from .errors import TrimError
+from .kinematics import (
+    COORDINATES,
+    I_L,
+    R_TB,
+    coordinates_from_receiver_pose,
+    receiver_pose_T,
+)
+from .plant import Inputs
+from .system import System
+
+DEG = math.pi / 180.0
+FREE = [i for i in range(6) if i != I_L]
+
+
+@dataclass
+class TrimResult:
+    """A trimmed state.
+
+    Attributes
+    ----------
+    q : (6,) coordinates [rad, m]; the trimmed rates are zero
+    inputs : Inputs (boom surfaces, receiver controls and thrust, alpha_ref)
+    alpha : receiver angle of attack [rad]
+    nozzle_load_B : (3,) [N];  f12x : [N]
+    max_abs_acceleration : largest residual acceleration [rad/s^2 or m/s^2]
+    success : bool;  message : str
+    solver : scipy OptimizeResult
+    """
+
+    q: np.ndarray
+    inputs: Inputs
+    alpha: float
+    nozzle_load_B: np.ndarray
+    f12x: float
+    max_abs_acceleration: float
+    success: bool
+    message: str
+    solver: object = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def y0(self) -> np.ndarray:
+        """Initial state [q, v] for a simulation."""
+        return np.r_[self.q, np.zeros(6)]
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (degrees at the boundary, unit in each name)."""
+        d = {f"{n}_deg" if n != "l" else "l_m": (float(self.q[i] / DEG) if n != "l"
+                                                  else float(self.q[i]))
+             for i, n in enumerate(COORDINATES)}
+        r = self.inputs.receiver
+        d.update(
+            nozzle_load_N=[float(x) for x in self.nozzle_load_B],
+            f12x_N=float(self.f12x),
+            elevator_deg=float(self.inputs.boom_elevator / DEG),
+            rudder_deg=float(self.inputs.boom_rudder / DEG),
+            receiver_elevator_deg=float(r["elevator"] / DEG),
+            receiver_aileron_deg=float(r["aileron"] / DEG),
+            receiver_rudder_deg=float(r["rudder"] / DEG),
+            receiver_thrust_N=float(r["thrust"]),
+            receiver_alpha_deg=float(self.alpha / DEG),
+            max_abs_acceleration=float(self.max_abs_acceleration),
+            eb_state="static",
+            success=bool(self.success),
+            message=self.message,
+        )
+        d.update(self.extra)
+        return d
+
+
+def _inputs_from(x, alpha):
+    return Inputs(boom_elevator=x[6], boom_rudder=x[7],
+                  receiver=dict(elevator=x[8], aileron=x[9], rudder=x[10], thrust=x[11],
+                                alpha_ref=alpha))
+
+
+def trim(system: System, flight=None, receiver_position=None, *, raise_on_failure=False,
+         tol: float = 1e-10) -> TrimResult:
+    """Trim the coupled system.
+
+    Parameters
+    ----------
+    system : System with aerodynamics on
+    flight : FlightCondition (default: the system's)
+    receiver_position : ReceiverPosition relative to the pivot in S_T (default: the system's)
+    raise_on_failure : raise :class:`TrimError` instead of returning ``success=False``
+
+    Returns
+    -------
+    TrimResult
+    """
+    if system.aero is None:
+        raise TrimError("trim needs the aerodynamics on")
+    if flight is not None or receiver_position is not None:
+        system = system.with_condition(flight, receiver_position)
+    cfg, model, plant, src = system.config, system.model, system.plant, system.aero
+    g = model.geometry
+    rp = cfg.receiver_position
+    target = np.array(g.p_TP_T) + np.array([rp.x, rp.y, rp.z])
+    W3 = g.masses[2] * 9.80665
+    env = cfg.envelope
+
+    # first guess: receiver level at the free-receiver angle of attack, geometry by inverse
+    # kinematics, surfaces at zero, thrust = drag
+    ra = cfg.receiver_aero
+    qbar = 0.5 * src.rho * src.speed ** 2
+    CL = W3 / (qbar * ra.S)
+    alpha0 = (CL - ra.CL0) / ra.CLa
+    R_TR0 = np.array([[math.cos(alpha0), 0, math.sin(alpha0)], [0, 1, 0],
+                      [-math.sin(alpha0), 0, math.cos(alpha0)]])
+    q0 = coordinates_from_receiver_pose(target, R_TR0, g.p_TP_T, g.L_FB, g.p_NR_R)
+    problems = _reach_problems(q0, env)
+    if problems:
+        msg = ("receiver position unreachable with the boom: " + "; ".join(problems)
+               + f" (receiver at x = {rp.x:g}, y = {rp.y:g}, z = {rp.z:g} m from the pivot)")
+        if raise_on_failure:
+            raise TrimError(msg)
+        return TrimResult(q=q0, inputs=_inputs_from(np.zeros(12), alpha0), alpha=alpha0,
+                          nozzle_load_B=np.full(3, np.nan), f12x=math.nan,
+                          max_abs_acceleration=math.inf, success=False, message=msg)
+    CD = ra.CD0 + ra.CD1 * CL + ra.CD2 * CL * CL
+    x0 = np.r_[q0, 0.0, 0.0, -(ra.Cm0 + ra.Cma * alpha0) / ra.Cmde, 0.0, 0.0, qbar * ra.S * CD]
+
+    def evaluate(x):
+        q = x[:6]
+        kin = model.body_kinematics(q, np.zeros(6))
+        alpha = math.atan2(*src.receiver_air_velocity_R(kin)[[2, 0]])
+        inp = _inputs_from(x, alpha)
+        out = plant.evaluate(0.0, np.r_[q, np.zeros(6)], ("static", 0.0), inp)
+        p, R_TR = receiver_pose_T(q, g.p_TP_T, g.L_FB, g.p_NR_R)
+        return out, p, R_TR, alpha, inp
+
+    def residual(x):
+        out, p, R_TR, _, _ = evaluate(x)
+        bank = math.atan2(R_TR[2, 1], R_TR[2, 2])
+        return np.r_[out.qdd[FREE], out.nozzle_load_B / W3, p - target, bank]
+
+    sol = root(residual, x0, method="hybr", options=dict(xtol=1e-14, maxfev=4000))
+    x = sol.x
+    out, p, R_TR, alpha, inp = evaluate(x)
+    res = TrimResult(q=x[:6].copy(), inputs=inp, alpha=alpha, nozzle_load_B=out.nozzle_load_B,
+                     f12x=out.f12x, max_abs_acceleration=float(np.max(np.abs(out.qdd))),
+                     success=False, message="", solver=sol)
+    problems = []
+    # hybr may stop with "no further improvement" at the rounding floor: judge by the residuals
+    r_max = float(np.max(np.abs(residual(x))))
+    if not np.all(np.isfinite(x)) or r_max > tol:
+        why = sol.message.replace("\n", " ")
+        problems.append(f"did not converge (largest residual {r_max:.2e}; solver: {why})")
+    problems += _reach_problems(res.q, env)
+    lim = [(x[6], cfg.boom_aero.elevator.limit, "boom elevator"),
+           (x[7], cfg.boom_aero.rudder.limit, "boom rudder"),
+           (x[8], ra.de_limit, "receiver elevator"), (x[9], ra.da_limit, "receiver aileron"),
+           (x[10], ra.dr_limit, "receiver rudder")]
+    for val, limit, name in lim:
+        if abs(val) > limit:
+            problems.append(f"{name} {val / DEG:.2f} deg beyond its limit {limit / DEG:g} deg")
+    if not (0.0 < x[11] <= ra.thrust_max):
+        problems.append(f"thrust {x[11]:.0f} N outside 0 ... {ra.thrust_max:.0f} N")
+    if abs(res.f12x) >= system.model.friction.F0:
+        problems.append(f"|F12x| = {abs(res.f12x):.0f} N >= F0 = "
+                        f"{system.model.friction.F0:.0f} N: the EB cannot hold statically")
+    res.success = not problems
+    res.message = "trimmed" if res.success else "trim failed: " + "; ".join(problems)
+    res.extra = dict(altitude_m=cfg.flight.altitude, mach=cfg.flight.mach,
+                     airspeed_m_s=src.speed, receiver_position_m=[rp.x, rp.y, rp.z])
+    if raise_on_failure and not res.success:
+        raise TrimError(res.message)
+    return res
+
+
+def _reach_problems(q, env) -> list:
+    out = []
+    if not (env.l_min <= q[I_L] <= env.l_max):
+        out.append(f"needs l = {q[I_L]:.2f} m, outside the coupled-mode limits "
+                   f"{env.l_min:g} ... {env.l_max:g} m")
+    th = q[COORDINATES.index("theta")]
+    if not (env.theta_min <= th <= env.theta_max):
+        out.append(f"needs theta = {th / DEG:.1f} deg, outside {env.theta_min / DEG:g} ... "
+                   f"{env.theta_max / DEG:g} deg")
+    ph = q[COORDINATES.index("phi")]
+    if abs(ph) > env.phi_max:
+        out.append(f"needs |phi| = {abs(ph) / DEG:.1f} deg > {env.phi_max / DEG:g} deg")
+    return out
+
+
+__all__ = ["TrimResult", "trim", "R_TB"]
