@@ -24,7 +24,7 @@ demo: $(STAMP)
 	$(BIN)/boomdyn study --out out/
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_rhs.py
+	for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

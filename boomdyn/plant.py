@@ -34,19 +34,43 @@ class Inputs:
 
 
 class Plant:
-    """Coupled model plus an applied-wrench source (``aero`` or ``applied``, not both)."""
+    """Coupled model plus an applied-wrench source (``aero`` or ``applied``, not both).
 
-    def __init__(self, model: CoupledModel, aero=None, applied=None):
+    ``backend="pinocchio"`` (default) evaluates the dynamics with Pinocchio; ``backend="kane"``
+    with the independent Kane model (:mod:`boomdyn.kane`), same inputs and outputs.
+    """
+
+    def __init__(self, model: CoupledModel, aero=None, applied=None, backend: str = "pinocchio"):
         if aero is not None and applied is not None:
             raise ValueError("give aero or applied, not both")
+        if backend not in ("pinocchio", "kane"):
+            raise ValueError(f"backend must be 'pinocchio' or 'kane', got {backend!r}")
         self.model = model
         self.aero = aero
         self.applied = applied
+        self.backend = backend
         self.calls = 0
+        if backend == "kane":
+            from .kane import KaneModel
+
+            self.kane = KaneModel.from_coupled(model)
+
+    def _evaluate_kane(self, t, y, mode, inputs):
+        k = self.kane
+        q, v = y[:6], y[6:].copy()
+        if mode[0] == "static":
+            v[2] = 0.0
+        kin = k.kinematics(q, v)
+        if self.aero is not None:
+            return k.solve_local(q, v, mode, kin, self.aero.wrenches_local(kin, inputs))
+        applied = self.applied(t, kin, inputs) if self.applied is not None else None
+        return k.solve_T(q, v, mode, applied)
 
     def evaluate(self, t: float, y: np.ndarray, mode, inputs: Inputs) -> DynamicsOutput:
         """Dynamics at ``(t, y)``: accelerations and loads (public order)."""
         self.calls += 1
+        if self.backend == "kane":
+            return self._evaluate_kane(t, y, mode, inputs)
         m = self.model
         qp, vp = m.to_pin(y[:6]), m.to_pin(y[6:])
         eb_state, direction = mode

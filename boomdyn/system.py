@@ -30,14 +30,18 @@ class System:
 
     @classmethod
     def build(cls, config: Config | str | Path | None = None, urdf: str | Path | None = None,
-              aero: bool = True) -> System:
-        """Build from a Config (or a TOML path, or None for the reference configuration)."""
+              aero: bool = True, backend: str = "pinocchio") -> System:
+        """Build from a Config (or a TOML path, or None for the reference configuration).
+
+        ``backend``: "pinocchio" or "kane" (the analytic cross-check model).
+        """
         cfg = config if isinstance(config, Config) else load_config(config)
         from .model import load_multibody
 
         model = CoupledModel(load_multibody(urdf), cfg.friction)
         src = AeroSource(cfg, model.geometry) if aero else None
-        return cls(config=cfg, model=model, aero=src, plant=Plant(model, aero=src))
+        return cls(config=cfg, model=model, aero=src, plant=Plant(model, aero=src,
+                                                                  backend=backend))
 
     def with_condition(self, flight: FlightCondition | None = None,
                        receiver_position: ReceiverPosition | None = None) -> System:
@@ -45,4 +49,5 @@ class System:
         cfg = replace(self.config, flight=flight or self.config.flight,
                       receiver_position=receiver_position or self.config.receiver_position)
         src = AeroSource(cfg, self.model.geometry) if self.aero is not None else None
-        return System(config=cfg, model=self.model, aero=src, plant=Plant(self.model, aero=src))
+        return System(config=cfg, model=self.model, aero=src,
+                      plant=Plant(self.model, aero=src, backend=self.plant.backend))
