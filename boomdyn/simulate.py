@@ -41,7 +41,8 @@ class SimOptions:
     rtol, atol : integrator tolerances (atol applies to rad, m, rad/s and m/s alike)
     method : "DOP853" (default) or "RK45"
     output_dt : sampling interval of the result [s] (event instants are added)
-    eb_mode : "switching" (paper section 2.3), "static" (never slides) or "moving" (always slides)
+    eb_mode : "switching" (paper section 2.3), "static" (never slides) or "moving" (never locked;
+        sign(u6) in paper Eq. 14 regularized over 1 mm/s, see ``coupled.V_REGULARIZE``)
     max_events : a run with more events stops as failed (Zeno guard)
     """
 
@@ -190,18 +191,17 @@ class _Failure(Exception):
 
 
 def initial_mode(plant: Plant, y0, inputs: Inputs, eb_mode: str):
-    """EB mode at the start: slides if l is moving or the holding force exceeds F0."""
+    """EB mode at the start: moving if l is moving; else static (switching model; a load above F0
+    then switches at t = 0) or, for the always-moving model, sliding towards the holding force."""
     u6 = float(y0[6 + I_L])
     if eb_mode == "static":
         return ("static", 0.0)
     if u6 != 0.0:
         return ("moving", 1.0 if u6 > 0 else -1.0)
+    if eb_mode == "switching":
+        return ("static", 0.0)
     out = plant.evaluate(0.0, y0, ("static", 0.0), inputs)
-    s = 1.0 if out.f12x >= 0 else -1.0
-    if eb_mode == "moving":
-        return ("moving", s)
-    F0 = plant.model.friction.F0
-    return ("moving", s) if abs(out.f12x) > F0 else ("static", 0.0)
+    return ("moving", 1.0 if out.f12x >= 0 else -1.0)
 
 
 def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
@@ -259,13 +259,13 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                  "theta above its maximum", "|phi| above its maximum")
 
     def g_switch(mode, y, out):
-        if opt.eb_mode != "switching":
+        if opt.eb_mode == "static":
             return None
         if mode[0] == "static":
             return F0 - abs(out.f12x)
         return mode[1] * y[6 + I_L]
 
-    samples_t, samples_y, samples_mode = [], [], []
+    samples_t, samples_y, samples_mode, samples_in = [], [], [], []
     events: list[Event] = []
     mode = initial_mode(plant, y, inputs, opt.eb_mode)
     if opt.eb_mode == "static":
@@ -280,10 +280,14 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
             tk = next_k * grid_dt
             if tk == t_hi and not include_hi:
                 break
-            samples_t.append(tk)
-            samples_y.append(dense(tk) if dense is not None else y.copy())
-            samples_mode.append(mode)
+            add_sample(tk, dense(tk) if dense is not None else y.copy())
             next_k += 1
+
+    def add_sample(tk, yk):
+        samples_t.append(tk)
+        samples_y.append(yk)
+        samples_mode.append(mode)
+        samples_in.append(inputs_at(tk))  # the holds change later: keep the inputs used now
 
     status, message = "completed", f"reached t = {t_final:g} s"
     t = 0.0
@@ -294,6 +298,13 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     record_until(0.0, None, include_hi=True)
     if status != "completed":
         events.append(Event(0.0, "disconnect", message))
+    elif mode[0] == "static" and opt.eb_mode == "switching":
+        f0 = plant.evaluate(0.0, y, mode, inputs_at(0.0)).f12x
+        if abs(f0) > F0:
+            mode, ev = _switch(plant, 0.0, y, mode, inputs_at(0.0), F0)
+            ev.detail += " (already at the start)"
+            events.append(ev)
+            samples_mode[-1] = mode
     ctrl_dt = controller.dt if controller is not None else math.inf
     next_ctrl = 0.0 if controller is not None else math.inf
     h_prev = None
@@ -341,6 +352,11 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 g_env_new = g_env(y_new)
                 if first and just_switched is not None and g_sw_new is not None \
                         and g_sw_new < 0.0 and g_sw_old <= 0.0:
+                    if opt.eb_mode == "moving":
+                        raise _Failure(
+                            f"always-moving model cannot continue at t = {t:.6f} s: u6 = 0 with "
+                            f"|F12x| below F0 in both directions (the EB would stick; use the "
+                            f"switching model)")
                     # the new mode is inconsistent right after the switch: undo the switch
                     ev = events.pop()
                     mode = just_switched
@@ -389,20 +405,17 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                     status, message = "disconnect", f"disconnect at t = {t_e:.6f} s: " \
                                                     f"{env_names[i]}"
                     events.append(Event(t_e, "disconnect", env_names[i]))
-                    samples_t.append(t_e)
-                    samples_y.append(y.copy())
-                    samples_mode.append(mode)
+                    add_sample(t_e, y.copy())
                     break
                 prev = mode
-                mode, ev = _switch(plant, t_e, y, mode, inputs_at(t_e), F0)
+                mode, ev = _switch(plant, t_e, y, mode, inputs_at(t_e), F0,
+                                   can_stick=opt.eb_mode == "switching")
                 events.append(ev)
                 if len(events) > opt.max_events:
                     raise _Failure(f"more than {opt.max_events} events by t = {t_e:.9g} s "
                                    "(chattering)")
                 just_switched = prev
-                samples_t.append(t_e)
-                samples_y.append(y.copy())
-                samples_mode.append(mode)
+                add_sample(t_e, y.copy())
                 break
     except _Failure as exc:
         status, message = "failed", str(exc)
@@ -410,12 +423,14 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, FloatingPointError) as exc:
         status, message = "failed", f"numerical failure at t = {t:.9g} s: {exc}"
         events.append(Event(t, "failure", message))
-    return _assemble(plant, samples_t, samples_y, samples_mode, events, status, message,
-                     inputs_at, plant.calls - nfev0)
+    return _assemble(plant, samples_t, samples_y, samples_mode, samples_in, events, status,
+                     message, plant.calls - nfev0)
 
 
-def _switch(plant: Plant, t, y, mode, inputs, F0):
-    """Apply paper section 2.3 at a located switching instant; returns (new mode, Event)."""
+def _switch(plant: Plant, t, y, mode, inputs, F0, can_stick=True):
+    """Apply paper section 2.3 at a located switching instant; returns (new mode, Event).
+
+    ``can_stick=False`` (always-moving model): at u6 = 0 the EB reverses."""
     if mode[0] == "static":
         out = plant.evaluate(t, y, mode, inputs)
         s = 1.0 if out.f12x >= 0 else -1.0
@@ -424,6 +439,10 @@ def _switch(plant: Plant, t, y, mode, inputs, F0):
                                     f"{'out' if s > 0 else 'in'}")
     y[6 + I_L] = 0.0
     out = plant.evaluate(t, y, ("static", 0.0), inputs)
+    if not can_stick:
+        s = -mode[1]
+        return ("moving", s), Event(t, "reversal", f"u6 = 0, now sliding "
+                                                   f"{'out' if s > 0 else 'in'}")
     if abs(out.f12x) <= F0:
         return ("static", 0.0), Event(t, "moving_to_static",
                                       f"u6 = 0 with |F12x| = {abs(out.f12x):.1f} N <= F0")
@@ -432,7 +451,7 @@ def _switch(plant: Plant, t, y, mode, inputs, F0):
                                                f"F0; now sliding {'out' if s > 0 else 'in'}")
 
 
-def _assemble(plant, ts, ys, modes, events, status, message, inputs_at, nfev):
+def _assemble(plant, ts, ys, modes, ins, events, status, message, nfev):
     n = len(ts)
     t = np.array(ts, dtype=float)
     Y = np.array(ys, dtype=float).reshape(n, 12)
@@ -444,7 +463,7 @@ def _assemble(plant, ts, ys, modes, events, status, message, inputs_at, nfev):
     g = plant.model.geometry
     calls = plant.calls
     for k in range(n):
-        inp = inputs_at(t[k])
+        inp = ins[k]
         try:
             out = plant.evaluate(t[k], Y[k], modes[k], inp)
             nl[k], f12x[k] = out.nozzle_load_B, out.f12x

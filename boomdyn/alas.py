@@ -1,0 +1,133 @@
+"""Fuzzy automated load alleviation system (paper section 3.3).
+
+The boom elevator (rudder) deflection rate follows from the nozzle load fz (fy) through a fuzzy
+rule base: the larger the load, the faster the deflection; elevator negative when fz > 0, rudder
+positive when fy > 0 (conventions.md). Zero-order Sugeno inference with triangular input sets and
+singleton outputs. The rule base is data (``boomdyn/data/alas.toml``); the simulator runs the
+controller every ``sample_time`` with zero-order hold and enforces the surfaces' rate and position
+limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from .errors import ConfigError
+from .params import read_toml
+
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class FuzzyRuleBase:
+    """Membership functions and rules of one channel.
+
+    sets : name -> (left foot, peak, right foot) on the normalized load x in [-1, 1]
+    singletons : name -> output value (fraction of the maximum rate)
+    rules : input set name -> output singleton name
+    """
+
+    sets: dict
+    singletons: dict
+    rules: dict
+
+    def membership(self, name: str, x: float) -> float:
+        a, b, c = self.sets[name]
+        if x == b:
+            return 1.0
+        if x < b:
+            return 0.0 if x <= a else (x - a) / (b - a)
+        return 0.0 if x >= c else (c - x) / (c - b)
+
+    def infer(self, x: float) -> float:
+        """Weighted-average output for the normalized input x (clipped to [-1, 1])."""
+        x = min(1.0, max(-1.0, x))
+        num = den = 0.0
+        for s_in, s_out in self.rules.items():
+            mu = self.membership(s_in, x)
+            if mu > 0.0:
+                num += mu * self.singletons[s_out]
+                den += mu
+        return num / den if den > 0.0 else 0.0
+
+
+@dataclass(frozen=True)
+class FuzzyALAS:
+    """The load alleviation controller: elevator rate from fz, rudder rate from fy.
+
+    dt : sample time [s]; load_scale : input normalization [N]; max_rate : output scale [rad/s]
+    """
+
+    dt: float
+    load_scale: float
+    max_rate: float
+    elevator: FuzzyRuleBase
+    rudder: FuzzyRuleBase
+
+    def rates(self, t, fy, fz, elevator, rudder):
+        """(elevator rate, rudder rate) [rad/s] for nozzle loads fy, fz [N]."""
+        return (self.max_rate * self.elevator.infer(fz / self.load_scale),
+                self.max_rate * self.rudder.infer(fy / self.load_scale))
+
+
+def default_alas_path() -> Path:
+    return Path(str(resources.files("boomdyn.data").joinpath("alas.toml")))
+
+
+def load_alas(path=None, rate_limits=None) -> FuzzyALAS:
+    """Load and validate a rule base file; ``rate_limits`` (elevator, rudder) [rad/s] bound the
+    output scale."""
+    p = Path(path) if path is not None else default_alas_path()
+    src = str(p)
+    d = read_toml(p)
+    known = {"sample_time_s", "load_scale_N", "max_rate_deg_s", "sets", "singletons", "rules"}
+    for k in d:
+        if k not in known:
+            raise ConfigError(src, k, f"unknown key (known: {', '.join(sorted(known))})")
+    for k in known:
+        if k not in d:
+            raise ConfigError(src, k, "missing required value")
+
+    def pos(key):
+        v = d[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            raise ConfigError(src, key, f"must be a positive finite number, got {v!r}")
+        return float(v)
+
+    dt, scale, rate = pos("sample_time_s"), pos("load_scale_N"), pos("max_rate_deg_s") * DEG
+    if rate_limits is not None and rate > min(rate_limits) * (1 + 1e-12):
+        raise ConfigError(src, "max_rate_deg_s", f"exceeds the surface rate limit "
+                                                 f"{min(rate_limits) / DEG:g} deg/s")
+    sets = {}
+    for name, tri in d["sets"].items():
+        if (not isinstance(tri, list) or len(tri) != 3
+                or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in tri)):
+            raise ConfigError(src, f"sets.{name}", "expected [left, peak, right] numbers")
+        a, b, c = (float(x) for x in tri)
+        if not (a <= b <= c) or a == c:
+            raise ConfigError(src, f"sets.{name}", "needs left <= peak <= right, left < right")
+        sets[name] = (a, b, c)
+    singles = {}
+    for name, v in d["singletons"].items():
+        if isinstance(v, bool) or not isinstance(v, int | float) or not -1.0 <= v <= 1.0:
+            raise ConfigError(src, f"singletons.{name}", "must be a number in [-1, 1]")
+        singles[name] = float(v)
+    chans = {}
+    for ch in ("elevator", "rudder"):
+        rules = d["rules"].get(ch)
+        if not isinstance(rules, dict):
+            raise ConfigError(src, f"rules.{ch}", "missing rule table")
+        for k, v in rules.items():
+            if k not in sets:
+                raise ConfigError(src, f"rules.{ch}.{k}", "not a defined input set")
+            if v not in singles:
+                raise ConfigError(src, f"rules.{ch}.{k}", f"output {v!r} is not a singleton")
+        chans[ch] = FuzzyRuleBase(sets=sets, singletons=singles, rules=dict(rules))
+    extra = set(d["rules"]) - {"elevator", "rudder"}
+    if extra:
+        raise ConfigError(src, f"rules.{sorted(extra)[0]}", "unknown channel")
+    return FuzzyALAS(dt=dt, load_scale=scale, max_rate=rate, elevator=chans["elevator"],
+                     rudder=chans["rudder"])

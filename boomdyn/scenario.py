@@ -1,0 +1,182 @@
+"""Scenario files: a named set of cases run from the trimmed state (paper section 3).
+
+A scenario TOML file::
+
+    name = "fig5b"                       # required: [A-Za-z0-9_.-]+
+    title = "Vertical displacement"      # required
+    horizon_s = 20.0                     # required: simulated time [s], 0 < h <= 3600
+    output_dt_s = 0.02                   # optional, default 0.02: sampling of the results [s]
+    plot = ["fx_N", "fy_N", "fz_N"]      # optional: CSV columns to plot (default fx, fy, fz)
+
+    [[cases]]
+    name = "down_0.5"                    # required, unique
+    eb_mode = "switching"                # optional: switching (default) | static | moving
+    displacement_m = [0.0, 0.0, 0.5]     # optional: receiver CG displacement in S_T [m]
+    velocity_m_s = [0.0, 0.0, 0.0]       # optional: receiver CG velocity in S_T [m/s]
+    thrust_change = 0.0                  # optional: fraction of trim thrust, -0.5 ... 0.5
+    alas = false                         # optional: run the fuzzy ALAS
+    boom_elevator_deg = 0.0              # optional: boom elevator step from trim [deg]
+    boom_rudder_deg = 0.0                # optional: boom rudder step from trim [deg]
+
+Optional keys take the defaults written here (and only here). Anything else, a wrong type, a
+non-finite or out-of-range value fails at load time with one line naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from .errors import ConfigError
+from .params import read_toml
+from .simulate import EB_MODES, SimResult
+
+DEG = math.pi / 180.0
+_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+CASE_DEFAULTS = dict(eb_mode="switching", displacement_m=[0.0, 0.0, 0.0],
+                     velocity_m_s=[0.0, 0.0, 0.0], thrust_change=0.0, alas=False,
+                     boom_elevator_deg=0.0, boom_rudder_deg=0.0)
+SCENARIO_DEFAULTS = dict(output_dt_s=0.02, plot=["fx_N", "fy_N", "fz_N"])
+_CASE_KEYS = {"name", *CASE_DEFAULTS}
+_SCENARIO_KEYS = {"name", "title", "horizon_s", "cases", *SCENARIO_DEFAULTS}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run: disturbance [m, m/s in S_T], thrust change [fraction], boom steps [rad]."""
+
+    name: str
+    eb_mode: str
+    displacement: tuple
+    velocity: tuple
+    thrust_change: float
+    alas: bool
+    boom_elevator: float
+    boom_rudder: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named set of cases with a horizon [s] and output sampling [s]."""
+
+    name: str
+    title: str
+    horizon: float
+    output_dt: float
+    plot: tuple
+    cases: tuple
+    source: str
+
+
+def _unknown(src, where, key, known):
+    hint = difflib.get_close_matches(key, sorted(known), n=1)
+    tail = f" (did you mean '{hint[0]}'?)" if hint else f" (known: {', '.join(sorted(known))})"
+    return ConfigError(src, f"{where}{key}", f"unknown key{tail}")
+
+
+def _number(src, key, v, lo, hi, lo_open=False):
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(src, key, f"expected a number, got {type(v).__name__} {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ConfigError(src, key, f"must be finite, got {v!r}")
+    if v < lo or (lo_open and v <= lo) or v > hi:
+        lo_txt = f"{'>' if lo_open else '>='} {lo:g}"
+        raise ConfigError(src, key, f"must be {lo_txt} and <= {hi:g}, got {v!r}")
+    return v
+
+
+def _vector(src, key, v, limit):
+    if not isinstance(v, list) or len(v) != 3:
+        raise ConfigError(src, key, f"expected a list of 3 numbers (S_T x, y, z), got {v!r}")
+    return tuple(_number(src, f"{key}[{i}]", x, -limit, limit) for i, x in enumerate(v))
+
+
+def _name(src, key, v):
+    if not isinstance(v, str) or not _NAME.match(v):
+        raise ConfigError(src, key, f"expected a name of letters, digits, _ . - ; got {v!r}")
+    return v
+
+
+def parse_scenario(d: dict, src: str) -> Scenario:
+    """Validate a scenario table (as read from TOML)."""
+    for k in d:
+        if k not in _SCENARIO_KEYS:
+            raise _unknown(src, "", k, _SCENARIO_KEYS)
+    for k in ("name", "title", "horizon_s", "cases"):
+        if k not in d:
+            raise ConfigError(src, k, "missing required value")
+    name = _name(src, "name", d["name"])
+    if not isinstance(d["title"], str):
+        raise ConfigError(src, "title", "expected a string")
+    horizon = _number(src, "horizon_s", d["horizon_s"], 0.0, 3600.0, lo_open=True)
+    dt = _number(src, "output_dt_s", d.get("output_dt_s", SCENARIO_DEFAULTS["output_dt_s"]),
+                 1e-4, 1.0)
+    plot = d.get("plot", SCENARIO_DEFAULTS["plot"])
+    if not isinstance(plot, list) or not plot or not all(isinstance(p, str) for p in plot):
+        raise ConfigError(src, "plot", "expected a non-empty list of CSV column names")
+    for p in plot:
+        if p not in SimResult.CSV_COLUMNS or p in ("t_s", "eb_state"):
+            raise ConfigError(src, "plot", f"{p!r} is not a numeric CSV column")
+    cases_in = d["cases"]
+    if not isinstance(cases_in, list) or not cases_in:
+        raise ConfigError(src, "cases", "expected one or more [[cases]] tables")
+    cases, seen = [], set()
+    for i, c in enumerate(cases_in):
+        where = f"cases[{i}]."
+        if not isinstance(c, dict):
+            raise ConfigError(src, f"cases[{i}]", "expected a table")
+        for k in c:
+            if k not in _CASE_KEYS:
+                raise _unknown(src, where, k, _CASE_KEYS)
+        if "name" not in c:
+            raise ConfigError(src, f"{where}name", "missing required value")
+        cname = _name(src, f"{where}name", c["name"])
+        if cname in seen:
+            raise ConfigError(src, f"{where}name", f"duplicate case name {cname!r}")
+        seen.add(cname)
+        v = {**CASE_DEFAULTS, **c}
+        if v["eb_mode"] not in EB_MODES:
+            raise ConfigError(src, f"{where}eb_mode", f"must be one of {', '.join(EB_MODES)}, "
+                                                      f"got {v['eb_mode']!r}")
+        if not isinstance(v["alas"], bool):
+            raise ConfigError(src, f"{where}alas", f"expected true or false, got {v['alas']!r}")
+        cases.append(Case(
+            name=cname, eb_mode=v["eb_mode"],
+            displacement=_vector(src, f"{where}displacement_m", v["displacement_m"], 3.0),
+            velocity=_vector(src, f"{where}velocity_m_s", v["velocity_m_s"], 3.0),
+            thrust_change=_number(src, f"{where}thrust_change", v["thrust_change"], -0.5, 0.5),
+            alas=v["alas"],
+            boom_elevator=_number(src, f"{where}boom_elevator_deg", v["boom_elevator_deg"],
+                                  -20.0, 20.0) * DEG,
+            boom_rudder=_number(src, f"{where}boom_rudder_deg", v["boom_rudder_deg"],
+                                -20.0, 20.0) * DEG))
+    return Scenario(name=name, title=d["title"], horizon=horizon, output_dt=dt, plot=tuple(plot),
+                    cases=tuple(cases), source=src)
+
+
+def builtin_dir() -> Path:
+    return Path(str(resources.files("boomdyn.data").joinpath("scenarios")))
+
+
+def builtin_names() -> list:
+    return sorted(p.stem for p in builtin_dir().glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name, or a scenario TOML file."""
+    p = Path(name_or_path)
+    if p.suffix != ".toml":
+        cand = builtin_dir() / f"{name_or_path}.toml"
+        if not cand.exists():
+            hint = difflib.get_close_matches(str(name_or_path), builtin_names(), n=1)
+            tail = f" (did you mean '{hint[0]}'?)" if hint else ""
+            raise ConfigError(str(name_or_path), "<scenario>",
+                              f"no built-in scenario of that name{tail}; built-in: "
+                              f"{', '.join(builtin_names())}")
+        p = cand
+    return parse_scenario(read_toml(p), str(p))

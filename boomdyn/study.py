@@ -1,0 +1,159 @@
+"""``boomdyn scenarios | run | study``: the paper's study (section 3) as commands and a report."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+
+from .findings import all_findings
+from .runner import print_progress, run_scenario, write_scenario
+from .scenario import builtin_names, load_scenario
+from .simulate import atomic_write_text
+
+PAPER_TRIM = dict(theta_deg=33.7, theta_t_deg=32.1, l_m=0.92)
+
+
+def _terminate_as_exit(signum, frame):  # SIGTERM -> SystemExit: atomic writes clean up
+    raise SystemExit(128 + signum)
+
+
+def register_scenarios(sub, add_common):
+    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.set_defaults(func=cmd_scenarios)
+
+
+def register_run(sub, add_common):
+    p = sub.add_parser("run", help="run a scenario (built-in name or FILE.toml)")
+    p.add_argument("scenario", help="built-in name (see 'boomdyn scenarios') or a .toml file")
+    p.add_argument("--out", metavar="DIR", help="output folder (default out/<scenario>)")
+    p.add_argument("--backend", choices=("pinocchio", "kane"), default="pinocchio")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--view", action="store_true", help="show the run live in meshcat")
+    add_common(p)
+    p.set_defaults(func=cmd_run)
+
+
+def register_study(sub, add_common):
+    p = sub.add_parser("study", help="run the whole paper study and write a report")
+    p.add_argument("--out", metavar="DIR", default="out", help="output folder (default out/)")
+    add_common(p)
+    p.set_defaults(func=cmd_study)
+
+
+def cmd_scenarios(args) -> int:
+    for n in builtin_names():
+        s = load_scenario(n)
+        print(f"{n:7s} {s.title}")
+        print(f"        cases: {', '.join(c.name for c in s.cases)}; horizon {s.horizon:g} s")
+    return 0
+
+
+def _build(args, backend="pinocchio"):
+    from .system import System
+
+    return System.build(args.config, args.urdf, backend=backend)
+
+
+def cmd_run(args) -> int:
+    scen = load_scenario(args.scenario)  # validated before anything is built or written
+    system = _build(args, args.backend)
+    from .trim import trim
+
+    tr = trim(system)
+    if not tr.success:
+        print(f"boomdyn run: {tr.message}", file=sys.stderr)
+        return 1
+    out = Path(args.out) if args.out else Path("out") / scen.name
+    live = None
+    if args.view:
+        from viewer.live import LiveView  # optional extra
+
+        live = LiveView(system.model)
+    signal.signal(signal.SIGTERM, _terminate_as_exit)
+    print(f"boomdyn run {scen.name}: {len(scen.cases)} cases -> {out}/", file=sys.stderr)
+    written = []
+
+    def progress(scenario, k, run):
+        print_progress(scenario, k, run)
+        from .runner import ScenarioRun
+
+        part = ScenarioRun(scenario=scenario, trim=tr, runs=written + [run])
+        write_scenario(part, out, plots=False)  # finished cases are on disk at once
+        written.append(run)
+
+    try:
+        srun = run_scenario(system, scen, tr, progress=progress,
+                            live=live.callback if live else None)
+        write_scenario(srun, out, plots=not args.no_plots)
+    finally:
+        if live is not None:
+            live.close()
+    failed = [r.case.name for r in srun.runs if r.result.status == "failed"]
+    return 1 if failed else 0
+
+
+def report(sruns: dict, findings: list, out: Path) -> str:
+    """Markdown report of the study (deterministic: no wall times, no dates)."""
+    tr = sruns["fig4"].trim.to_dict()
+    L = ["# boomdyn: the coupled-mode study of Yang, Yang & Lu (2017), reproduced", "",
+         "Built by `boomdyn study` (reference configuration, Pinocchio backend). Each section "
+         "gives the paper's figure quantities; CSV files per case and `summary.json` sit beside "
+         "the figures.", "", "## Trim (paper section 3)", "",
+         "| quantity | paper | boomdyn |", "|---|---|---|"]
+    for k, v in PAPER_TRIM.items():
+        L.append(f"| {k} | {v} | {tr[k]:.3f} |")
+    L += [f"| nozzle load [N] | nearly zero | {max(abs(x) for x in tr['nozzle_load_N']):.1e} |",
+          f"| boom elevator [deg] | - | {tr['elevator_deg']:.3f} |",
+          f"| receiver thrust [N] | - | {tr['receiver_thrust_N']:.0f} |",
+          f"| F12x [N] (EB static, F0 = 1400 N) | - | {tr['f12x_N']:.0f} |", "",
+          "## Findings", "", "| check | the paper | boomdyn | holds |", "|---|---|---|---|"]
+    for f in findings:
+        L.append(f"| {f.key} | {f.paper} | {f.ours} | {'yes' if f.holds else '**no**'} |")
+    L += ["", "The coupled system with an uncontrolled receiver is not fully stable: a slow "
+          "lateral divergence (about +0.09 +- 0.50j 1/s, doubling in 7.5 s) makes the larger "
+          "lateral cases reach the |phi| = 15 deg disconnect limit before 20 s. This is the "
+          "paper's own remark (theta and phi are not stabilized, section 3.3) and is explained "
+          "in docs/modes.md.", ""]
+    for name, srun in sruns.items():
+        s = srun.scenario
+        L += [f"## {name}: {s.title}", "", f"![{name}]({name}/{name}.png)", "",
+              "| case | status | switches | peak abs fx [N] | peak abs fy [N] | "
+              "peak abs fz [N] | end |", "|---|---|---|---|---|---|---|"]
+        for run in srun.runs:
+            r = run.result
+            import numpy as np
+
+            pk = np.nanmax(np.abs(r.nozzle_load_B), axis=0)
+            L.append(f"| {run.case.name} | {r.status} | {len(r.switches())} | {pk[0]:.0f} | "
+                     f"{pk[1]:.0f} | {pk[2]:.0f} | {r.message} |")
+        L.append("")
+    return "\n".join(L) + "\n"
+
+
+def cmd_study(args) -> int:
+    out = Path(args.out)
+    scens = [load_scenario(n) for n in builtin_names()]
+    system = _build(args)
+    from .trim import trim
+
+    tr = trim(system, raise_on_failure=True)
+    signal.signal(signal.SIGTERM, _terminate_as_exit)
+    sruns, timing = {}, {}
+    total = sum(len(s.cases) for s in scens)
+    print(f"boomdyn study: {len(scens)} scenarios, {total} cases -> {out}/", file=sys.stderr)
+    for s in scens:
+        sr = run_scenario(system, s, tr, progress=print_progress)
+        write_scenario(sr, out / s.name)
+        sruns[s.name] = sr
+        timing[s.name] = {r.case.name: round(r.wall_time, 3) for r in sr.runs}
+    findings = all_findings(sruns)
+    atomic_write_text(out / "report.md", report(sruns, findings, out))
+    atomic_write_text(out / "findings.json", json.dumps(
+        [f.__dict__ for f in findings], indent=2, sort_keys=True) + "\n")
+    atomic_write_text(out / "timing.json", json.dumps(timing, indent=2, sort_keys=True) + "\n")
+    bad = [f.key for f in findings if not f.holds]
+    print(f"report: {out / 'report.md'}; findings holding: {len(findings) - len(bad)}/"
+          f"{len(findings)}" + (f" (not: {', '.join(bad)})" if bad else ""), file=sys.stderr)
+    return 0

@@ -1,0 +1,61 @@
+"""Fuzzy ALAS against hand-computed points (issue 5)."""
+
+import math
+
+import pytest
+
+from boomdyn.alas import load_alas
+from boomdyn.errors import ConfigError
+
+DEG = math.pi / 180
+
+
+@pytest.fixture(scope="module")
+def alas():
+    return load_alas()
+
+
+@pytest.mark.parametrize("fz,expected_fraction", [
+    (0.0, 0.0),          # ZE only
+    (250.0, -0.25),      # x = 0.25: PS fully -> NS singleton
+    (425.0, -0.425),     # x = 0.425: PS 0.5, PM 0.5 -> (-0.25 - 0.6) / 2
+    (600.0, -0.6),       # PM
+    (800.0, -0.8),       # PM 0.5, PB 0.5 -> (-0.6 - 1.0) / 2
+    (1000.0, -1.0),      # PB
+    (5000.0, -1.0),      # saturated input
+    (-125.0, 0.125),     # ZE 0.5, NS 0.5 -> (0 + 0.25) / 2
+    (-700.0, 0.7),       # NM 0.75, NB 0.25 -> 0.75*0.6 + 0.25*1.0
+])
+def test_elevator_rate_hand_computed(alas, fz, expected_fraction):
+    re, rr = alas.rates(0.0, 0.0, fz, 0.0, 0.0)
+    assert re == pytest.approx(expected_fraction * alas.max_rate, abs=1e-12)
+    assert rr == 0.0
+
+
+def test_signs_per_conventions(alas):
+    re, _ = alas.rates(0.0, 0.0, 300.0, 0.0, 0.0)
+    assert re < 0  # fz > 0 -> elevator negative (paper 3.3)
+    _, rr = alas.rates(0.0, 300.0, 0.0, 0.0, 0.0)
+    assert rr > 0  # fy > 0 -> rudder positive
+    # larger load, faster deflection (monotone)
+    rates = [alas.rates(0, 0, f, 0, 0)[0] for f in range(0, 1200, 50)]
+    assert all(b <= a for a, b in zip(rates, rates[1:], strict=False))
+
+
+def test_max_rate_within_surface_limits(tmp_path):
+    from boomdyn.alas import default_alas_path
+
+    p = tmp_path / "fast.toml"
+    p.write_text(default_alas_path().read_text().replace("max_rate_deg_s = 20.0",
+                                                         "max_rate_deg_s = 45.0"))
+    with pytest.raises(ConfigError, match="max_rate_deg_s.*rate limit"):
+        load_alas(p, rate_limits=(30 * DEG, 30 * DEG))
+
+
+def test_rule_to_unknown_singleton_rejected(tmp_path):
+    from boomdyn.alas import default_alas_path
+
+    p = tmp_path / "bad.toml"
+    p.write_text(default_alas_path().read_text().replace('PB = "NB"', 'PB = "XX"'))
+    with pytest.raises(ConfigError, match=r"rules\.elevator\.PB"):
+        load_alas(p)

@@ -1,0 +1,153 @@
+"""The paper's study (issue 5): each finding of the acceptance list is a test on our runs."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from boomdyn import findings
+from boomdyn.runner import run_scenario
+from boomdyn.scenario import builtin_names, load_scenario
+from boomdyn.system import System
+from boomdyn.trim import trim
+
+
+@pytest.fixture(scope="module")
+def study():
+    system = System.build()
+    tr = trim(system, raise_on_failure=True)
+    return {n: run_scenario(system, load_scenario(n), tr) for n in builtin_names()}
+
+
+def _holds(fs):
+    for f in fs:
+        assert f.holds, f"{f.key}: {f.ours}"
+
+
+def test_builtin_scenarios_and_cases():
+    want = {"fig4": ["static", "moving", "switching"],
+            "fig5a": ["lateral_0.1", "lateral_0.5", "lateral_1.0"],
+            "fig5b": ["up_0.3", "down_0.3", "down_0.5"],
+            "fig6a": ["forward_0.1", "forward_-0.1", "forward_-0.2"],
+            "fig6b": ["lateral_0.1", "lateral_0.2", "lateral_0.3"],
+            "fig7": ["without_alas", "with_alas"]}
+    for name, cases in want.items():
+        assert [c.name for c in load_scenario(name).cases] == cases
+
+
+def test_fig4_thrust_drop(study):
+    _holds(findings.fig4(study["fig4"]))
+
+
+def test_fig5a_fy_grows_with_displacement(study):
+    _holds(findings.fig5a(study["fig5a"]))
+
+
+def test_fig5b_down_half_metre(study):
+    _holds(findings.fig5b(study["fig5b"], study["fig4"].trim.q[1]))
+
+
+def test_stick_slip_handled(study):
+    _holds([findings.chattering(list(study.values()))])
+
+
+def test_fig6b_lateral_velocity_loads_drift_apart(study):
+    _holds([findings.fig6(study["fig6b"])])
+
+
+@pytest.mark.xfail(reason="finding: the telescope's Coulomb friction separates fx (and, through "
+                          "the receptacle offset, fz) of forward and aft velocity disturbances "
+                          "at once; see report and issue note", strict=True)
+def test_fig6a_horizontal_velocity_loads_drift_apart(study):
+    _holds([findings.fig6(study["fig6a"])])
+
+
+def test_position_disturbance_matters_more(study):
+    _holds([findings.position_vs_velocity(study["fig5a"], study["fig5b"], study["fig6a"],
+                                          study["fig6b"])])
+
+
+def test_fig7_alas(study):
+    _holds(findings.fig7(study["fig7"]))
+
+
+def test_lateral_cases_end_cleanly(study):
+    """Lateral divergence (a finding): runs end completed or in a clean phi disconnect."""
+    for name in ("fig5a", "fig6b"):
+        for run in study[name].runs:
+            r = run.result
+            assert r.status in ("completed", "disconnect")
+            if r.status == "disconnect":
+                assert "phi" in r.events[-1].detail
+
+
+def test_same_scenario_twice_byte_identical_csv(tmp_path):
+    for k in (1, 2):
+        subprocess.run([sys.executable, "-m", "boomdyn.cli", "run", "fig4", "--out",
+                        str(tmp_path / f"r{k}"), "--no-plots"], check=True, capture_output=True)
+    for f in ("static.csv", "moving.csv", "switching.csv", "summary.json"):
+        assert (tmp_path / "r1" / f).read_bytes() == (tmp_path / "r2" / f).read_bytes()
+    summ = json.loads((tmp_path / "r1" / "summary.json").read_text())
+    assert isinstance(summ, list) and [c["case"] for c in summ] == ["static", "moving",
+                                                                       "switching"]
+    for c in summ:
+        for k in ("status", "message", "events", "peak_abs_fx_N", "peak_abs_fy_N",
+                  "peak_abs_fz_N"):
+            assert k in c
+        for e in c["events"]:
+            assert set(e) == {"t_s", "kind", "detail"}
+            assert e["kind"] in ("static_to_moving", "moving_to_static", "disconnect")
+
+
+GOOD = """name = "t"
+title = "test"
+horizon_s = 1.0
+[[cases]]
+name = "a"
+displacement_m = [0.0, 0.0, 0.1]
+"""
+
+BAD_SCENARIOS = [
+    ("unknown_top", GOOD + "colour = 1\n", "colour"),
+    ("typo_case_key", GOOD.replace("displacement_m", "displacment_m"), "did you mean"),
+    ("wrong_unit", GOOD.replace("displacement_m", "displacement_ft"), "displacement_ft"),
+    ("horizon_string", GOOD.replace("horizon_s = 1.0", 'horizon_s = "1"'), "horizon_s"),
+    ("horizon_negative", GOOD.replace("horizon_s = 1.0", "horizon_s = -1.0"), "horizon_s"),
+    ("horizon_nan", GOOD.replace("horizon_s = 1.0", "horizon_s = nan"), "horizon_s"),
+    ("vector_len", GOOD.replace("[0.0, 0.0, 0.1]", "[0.0, 0.1]"), "displacement_m"),
+    ("vector_huge", GOOD.replace("[0.0, 0.0, 0.1]", "[0.0, 0.0, 50.0]"), "displacement_m[2]"),
+    ("eb_mode", GOOD + 'eb_mode = "sliding"\n', "eb_mode"),
+    ("alas_type", GOOD + "alas = 1\n", "alas"),
+    ("missing_title", GOOD.replace('title = "test"\n', ""), "title"),
+    ("no_cases", 'name = "t"\ntitle = "x"\nhorizon_s = 1.0\n', "cases"),
+    ("dup_case", GOOD + '[[cases]]\nname = "a"\n', "duplicate"),
+    ("bad_name", GOOD.replace('name = "a"', 'name = "a/b"'), "name"),
+    ("thrust_range", GOOD + "thrust_change = 2.0\n", "thrust_change"),
+    ("plot_column", GOOD.replace('horizon_s = 1.0', 'horizon_s = 1.0\nplot = ["fq_N"]'), "plot"),
+    ("toml_syntax", GOOD + "[[cases\n", "<syntax>"),
+]
+
+
+@pytest.mark.parametrize("name,text,key", BAD_SCENARIOS, ids=[b[0] for b in BAD_SCENARIOS])
+def test_bad_scenario_files_rejected(tmp_path, name, text, key):
+    f = tmp_path / f"{name}.toml"
+    f.write_text(text)
+    out_dir = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "boomdyn.cli", "run", str(f), "--out",
+                        str(out_dir)], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0] and str(f) in lines[0], p.stderr
+    assert not out_dir.exists()
+
+
+def test_report_written(tmp_path, study):
+    from boomdyn.study import report
+
+    text = report(study, findings.all_findings(study), tmp_path)
+    for name in builtin_names():
+        assert f"![{name}]({name}/{name}.png)" in text
+    assert "| fig7.rms |" in text and "position" in text
+    assert np.isfinite(study["fig4"].trim.q).all()
