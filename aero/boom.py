@@ -19,7 +19,8 @@ Surfaces (at ``arm`` aft of the pivot on the boom axis):
   normal to the relative velocity); positive dr pushes the aft end to starboard;
 - drag on each: ``q S (cd0 + C^2 / (pi e AR))`` against the relative velocity.
 
-No Pinocchio here: inputs are plain arrays in S_B.
+No Pinocchio here: inputs are plain arrays in S_B. The physics is in scalar kernels compiled by
+numba (``aero/_jit.py``); :class:`BoomAerodynamics` wraps them.
 """
 
 from __future__ import annotations
@@ -27,6 +28,87 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ._jit import njit
+
+# surface parameter layout: area, lift slope, arm, incidence, limit, cd0, 1/(pi e AR)
+_NS = 7
+
+
+@njit
+def segment_kernel(s0, length, wy, wz, vwx, vwy, vwz, u6, rho, kn, ka, xg, wg, out, k0):
+    """Adds force (out[k0:k0+3]) and moment about the pivot (out[k0+3:k0+6]) in S_B of the
+    fairing over s in [s0, s0 + length], sliding along -x_B at u6."""
+    if length <= 0.0:
+        return
+    vx = -u6 - vwx
+    fx_a = -rho * ka * abs(vx) * vx
+    for i in range(xg.shape[0]):
+        s = s0 + length * xg[i]
+        w = length * wg[i]
+        # velocity of the point -s x_B relative to the air: omega x (-s x_B) - u6 x_B - vw
+        vy = -s * wz - vwy
+        vz = s * wy - vwz
+        vn = math.sqrt(vy * vy + vz * vz)
+        fy = -rho * kn * vn * vy * w
+        fz = -rho * kn * vn * vz * w
+        out[k0] += fx_a * w
+        out[k0 + 1] += fy
+        out[k0 + 2] += fz
+        out[k0 + 4] += s * fz  # (-s x_B) x f = (0, s fz, -s fy)
+        out[k0 + 5] -= s * fy
+
+
+@njit
+def surface_kernel(kind, P, j, defl, wy, wz, vwx, vwy, vwz, rho, out, k0):
+    """Adds the force and moment about the pivot of one surface; kind 0 elevator, 1 rudder."""
+    area, a, s, inc, lim = P[j], P[j + 1], P[j + 2], P[j + 3], P[j + 4]
+    cd0, kind_k = P[j + 5], P[j + 6]
+    d = min(lim, max(-lim, defl))
+    vx, vy, vz = -vwx, -s * wz - vwy, s * wy - vwz
+    V2 = vx * vx + vy * vy + vz * vz
+    Vm = math.sqrt(V2)
+    qS = 0.5 * rho * area
+    if kind == 0:
+        vxz2 = vx * vx + vz * vz
+        C = a * (math.atan2(vz, vx) + inc + d)
+        n = 1.0 / math.sqrt(vxz2)
+        f = qS * vxz2 * C * n
+        fx, fy, fz = f * vz, 0.0, -f * vx  # y_B x v, normalized
+    else:
+        beta = math.asin(max(-1.0, min(1.0, vy / Vm)))
+        C = a * (d + inc - beta)
+        hx, hy, hz = vx / Vm, vy / Vm, vz / Vm
+        ex, ey, ez = -hy * hx, 1.0 - hy * hy, -hy * hz  # y_B made normal to v
+        n = 1.0 / math.sqrt(ex * ex + ey * ey + ez * ez)
+        f = qS * V2 * C * n
+        fx, fy, fz = f * ex, f * ey, f * ez
+    D = qS * V2 * (cd0 + C * C * kind_k) / Vm
+    fx -= D * vx
+    fy -= D * vy
+    fz -= D * vz
+    out[k0] += fx
+    out[k0 + 1] += fy
+    out[k0 + 2] += fz
+    out[k0 + 4] += s * fz
+    out[k0 + 5] -= s * fy
+
+
+@njit
+def boom_kernel(wy, wz, vwx, vwy, vwz, L_FB, l, u6, rho, de, dr, kn, ka, P, xg, wg, out):
+    """out[0:6]: fixed boom (fairing + surfaces), out[6:12]: exposed extension boom; each force
+    [N] then moment about the pivot [N m], in S_B."""
+    for k in range(12):
+        out[k] = 0.0
+    segment_kernel(0.0, L_FB, wy, wz, vwx, vwy, vwz, 0.0, rho, kn, ka, xg, wg, out, 0)
+    surface_kernel(0, P, 0, de, wy, wz, vwx, vwy, vwz, rho, out, 0)
+    surface_kernel(1, P, _NS, dr, wy, wz, vwx, vwy, vwz, rho, out, 0)
+    segment_kernel(L_FB, l, wy, wz, vwx, vwy, vwz, u6, rho, kn, ka, xg, wg, out, 6)
+
+
+def surface_params(surf) -> list:
+    return [surf.area, surf.lift_slope, surf.arm, surf.incidence, surf.limit, surf.cd0,
+            1.0 / (math.pi * surf.oswald * surf.aspect_ratio)]
 
 
 class BoomAerodynamics:
@@ -43,62 +125,29 @@ class BoomAerodynamics:
         self.p = params
         self.L_FB = float(L_FB)
         x, w = np.polynomial.legendre.leggauss(int(n_points))
-        self._x01, self._w01 = 0.5 * (x + 1.0), 0.5 * w  # nodes and weights on [0, 1]
-        self._kn = 0.5 * params.diameter * params.cd_crossflow  # x rho -> per length
-        self._ka = 0.5 * math.pi * params.diameter * params.cf_axial
+        self.xg, self.wg = 0.5 * (x + 1.0), 0.5 * w  # nodes and weights on [0, 1]
+        self.kn = 0.5 * params.diameter * params.cd_crossflow  # x rho -> per length
+        self.ka = 0.5 * math.pi * params.diameter * params.cf_axial
+        self.P = np.array(surface_params(params.elevator) + surface_params(params.rudder))
+        self._out = np.zeros(12)
 
     def _segment(self, s0, length, omega_B, vw_B, u6, rho):
-        """Force [N] and moment about the pivot [N m] (S_B) of the fairing over s in
-        [s0, s0 + length]; the segment slides along -x_B at u6 (extension boom)."""
-        if length <= 0.0:
-            return np.zeros(3), np.zeros(3)
-        s = s0 + length * self._x01
-        w = length * self._w01
-        wx, wy, wz = omega_B
-        # velocity of the point -s x_B relative to the air: omega x (-s x_B) - u6 x_B - vw_B
-        vx = -u6 - vw_B[0] + 0.0 * s
-        vy = -s * wz - vw_B[1]
-        vz = s * wy - vw_B[2]
-        vn = np.sqrt(vy * vy + vz * vz)
-        fx = -rho * self._ka * np.abs(vx) * vx * w
-        fy = -rho * self._kn * vn * vy * w
-        fz = -rho * self._kn * vn * vz * w
-        F = np.array([fx.sum(), fy.sum(), fz.sum()])
-        # r x dF with r = (-s, 0, 0): (0, s fz, -s fy)
-        M = np.array([0.0, (s * fz).sum(), -(s * fy).sum()])
-        return F, M
+        """Force [N] and moment about the pivot [N m] (S_B) of the fairing over [s0, s0+length]."""
+        out = np.zeros(6)
+        segment_kernel(float(s0), float(length), float(omega_B[1]), float(omega_B[2]),
+                       float(vw_B[0]), float(vw_B[1]), float(vw_B[2]), float(u6), float(rho),
+                       self.kn, self.ka, self.xg, self.wg, out, 0)
+        return out[:3], out[3:]
 
     def surfaces(self, omega_B, vw_B, rho, elevator, rudder):
         """Force and moment about the pivot (S_B) of elevator and rudder at deflections [rad]
         (clipped to their limits)."""
-        F = np.zeros(3)
-        M = np.zeros(3)
-        for surf, defl, kind in ((self.p.elevator, elevator, "e"), (self.p.rudder, rudder, "r")):
-            d = min(surf.limit, max(-surf.limit, defl))
-            s = surf.arm
-            wx, wy, wz = omega_B
-            v = np.array([-vw_B[0], -s * wz - vw_B[1], s * wy - vw_B[2]])
-            V2 = v @ v
-            Vm = math.sqrt(V2)
-            qS = 0.5 * rho * surf.area
-            if kind == "e":
-                vxz2 = v[0] * v[0] + v[2] * v[2]
-                alpha = math.atan2(v[2], v[0]) + surf.incidence + d
-                C = surf.lift_slope * alpha
-                e = np.array([v[2], 0.0, -v[0]]) / math.sqrt(vxz2)  # y_B x v, normalized
-                f = qS * vxz2 * C * e
-            else:
-                beta = math.asin(max(-1.0, min(1.0, v[1] / Vm)))
-                C = surf.lift_slope * (d + surf.incidence - beta)
-                vh = v / Vm
-                e = np.array([0.0, 1.0, 0.0]) - vh[1] * vh
-                e /= math.sqrt(e @ e)
-                f = qS * V2 * C * e
-            CD = surf.cd0 + C * C / (math.pi * surf.oswald * surf.aspect_ratio)
-            f = f - qS * V2 * CD * (v / Vm)
-            F += f
-            M += np.array([0.0, s * f[2], -s * f[1]])  # (-s x_B) x f
-        return F, M
+        out = np.zeros(6)
+        args = (float(omega_B[1]), float(omega_B[2]), float(vw_B[0]), float(vw_B[1]),
+                float(vw_B[2]), float(rho), out, 0)
+        surface_kernel(0, self.P, 0, float(elevator), *args)
+        surface_kernel(1, self.P, _NS, float(rudder), *args)
+        return out[:3], out[3:]
 
     def wrenches(self, omega_B, vw_B, l, u6, rho, elevator, rudder):
         """Aerodynamic wrenches on the fixed boom and the extension boom.
@@ -114,8 +163,10 @@ class BoomAerodynamics:
         Returns
         -------
         (F_fb, M_fb, F_eb, M_eb) : forces [N] and moments about the pivot P [N m], all in S_B.
+        The axial component of omega does not act on a round fairing and is not needed.
         """
-        F1, M1 = self._segment(0.0, self.L_FB, omega_B, vw_B, 0.0, rho)
-        Fs, Ms = self.surfaces(omega_B, vw_B, rho, elevator, rudder)
-        F2, M2 = self._segment(self.L_FB, l, omega_B, vw_B, u6, rho)
-        return F1 + Fs, M1 + Ms, F2, M2
+        out = self._out
+        boom_kernel(float(omega_B[1]), float(omega_B[2]), float(vw_B[0]), float(vw_B[1]),
+                    float(vw_B[2]), self.L_FB, float(l), float(u6), float(rho), float(elevator),
+                    float(rudder), self.kn, self.ka, self.P, self.xg, self.wg, out)
+        return out[0:3].copy(), out[3:6].copy(), out[6:9].copy(), out[9:12].copy()

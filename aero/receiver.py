@@ -6,6 +6,7 @@ alpha = atan2(w, u), beta = asin(v / V); rates made dimensionless with cbar/(2V)
 (p, r); positive elevator gives negative pitching moment. Lift and drag act in the stability
 axes (x_R, z_R turned by alpha), the side force coefficient is a body-axis one (as the Stevens &
 Lewis F-16 tables), moments are body-axis; thrust acts along +x_R through the centre of mass.
+The physics is a scalar kernel compiled by numba (``aero/_jit.py``).
 """
 
 from __future__ import annotations
@@ -14,6 +15,13 @@ import math
 from typing import Protocol
 
 import numpy as np
+
+from ._jit import njit
+
+# parameter layout of the kernel
+_KEYS = ("S", "b", "cbar", "CL0", "CLa", "CLq", "CLde", "CD0", "CD1", "CD2", "Cm0", "Cma", "Cmq",
+         "Cmde", "CYb", "CYp", "CYr", "CYda", "CYdr", "Clb", "Clp", "Clr", "Clda", "Cldr", "Cnb",
+         "Cnp", "Cnr", "Cnda", "Cndr", "de_limit", "da_limit", "dr_limit")
 
 
 class ReceiverAeroModel(Protocol):
@@ -36,6 +44,41 @@ def air_angles(v_air_R) -> tuple[float, float, float]:
     return V, math.atan2(w, u), math.asin(max(-1.0, min(1.0, v / V)))
 
 
+@njit
+def receiver_kernel(u, v, w, p, q, r, rho, de, da, dr, thrust, alpha_ref, P, G, out, k0):
+    """Force (out[k0:k0+3]) and moment about the CG (out[k0+3:k0+6]) in S_R.
+
+    P: aerodynamic parameters (``_KEYS`` order); G: augmentation (enabled, k_alpha, k_q, k_p, k_r).
+    """
+    V = math.sqrt(u * u + v * v + w * w)
+    alpha = math.atan2(w, u)
+    beta = math.asin(max(-1.0, min(1.0, v / V)))
+    if G[0] != 0.0:
+        de = de + G[1] * (alpha - alpha_ref) + G[2] * q
+        da = da + G[3] * p
+        dr = dr + G[4] * r
+    de = min(P[29], max(-P[29], de))
+    da = min(P[30], max(-P[30], da))
+    dr = min(P[31], max(-P[31], dr))
+    S, b, c = P[0], P[1], P[2]
+    ph, qh, rh = p * b / (2 * V), q * c / (2 * V), r * b / (2 * V)
+    CL = P[3] + P[4] * alpha + P[5] * qh + P[6] * de
+    CD = P[7] + P[8] * CL + P[9] * CL * CL
+    Cm = P[10] + P[11] * alpha + P[12] * qh + P[13] * de
+    CY = P[14] * beta + P[15] * ph + P[16] * rh + P[17] * da + P[18] * dr
+    Cl = P[19] * beta + P[20] * ph + P[21] * rh + P[22] * da + P[23] * dr
+    Cn = P[24] * beta + P[25] * ph + P[26] * rh + P[27] * da + P[28] * dr
+    qS = 0.5 * rho * V * V * S
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    L, D = qS * CL, qS * CD
+    out[k0] = -D * ca + L * sa + thrust
+    out[k0 + 1] = qS * CY
+    out[k0 + 2] = -D * sa - L * ca
+    out[k0 + 3] = qS * b * Cl
+    out[k0 + 4] = qS * c * Cm
+    out[k0 + 5] = qS * b * Cn
+
+
 class StabilityDerivativeReceiver:
     """Linear stability-derivative receiver with the reference augmentation.
 
@@ -48,6 +91,9 @@ class StabilityDerivativeReceiver:
     def __init__(self, aero, augmentation):
         self.a = aero
         self.sas = augmentation
+        self.P = np.array([float(getattr(aero, k)) for k in _KEYS])
+        self.G = np.array([1.0 if augmentation.enabled else 0.0, augmentation.k_alpha,
+                           augmentation.k_q, augmentation.k_p, augmentation.k_r])
 
     def surface_commands(self, alpha, omega_R, V, controls):
         """Elevator, aileron, rudder [rad] after augmentation and position limits."""
@@ -61,27 +107,11 @@ class StabilityDerivativeReceiver:
         clip = lambda x, lim: min(lim, max(-lim, x))  # noqa: E731
         return clip(de, a.de_limit), clip(da, a.da_limit), clip(dr, a.dr_limit)
 
-    def coefficients(self, alpha, beta, omega_R, V, de, da, dr):
-        """(CL, CD, CY, Cl, Cm, Cn) at the given state and surface deflections."""
-        a = self.a
-        p, q, r = omega_R
-        ph, qh, rh = p * a.b / (2 * V), q * a.cbar / (2 * V), r * a.b / (2 * V)
-        CL = a.CL0 + a.CLa * alpha + a.CLq * qh + a.CLde * de
-        CD = a.CD0 + a.CD1 * CL + a.CD2 * CL * CL
-        CY = a.CYb * beta + a.CYp * ph + a.CYr * rh + a.CYda * da + a.CYdr * dr
-        Cl = a.Clb * beta + a.Clp * ph + a.Clr * rh + a.Clda * da + a.Cldr * dr
-        Cm = a.Cm0 + a.Cma * alpha + a.Cmq * qh + a.Cmde * de
-        Cn = a.Cnb * beta + a.Cnp * ph + a.Cnr * rh + a.Cnda * da + a.Cndr * dr
-        return CL, CD, CY, Cl, Cm, Cn
-
     def wrench(self, v_air_R, omega_R, rho, controls):
-        V, alpha, beta = air_angles(v_air_R)
-        de, da, dr = self.surface_commands(alpha, omega_R, V, controls)
-        CL, CD, CY, Cl, Cm, Cn = self.coefficients(alpha, beta, omega_R, V, de, da, dr)
-        a = self.a
-        qS = 0.5 * rho * V * V * a.S
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        L, D = qS * CL, qS * CD
-        F = np.array([-D * ca + L * sa + controls["thrust"], qS * CY, -D * sa - L * ca])
-        M = np.array([qS * a.b * Cl, qS * a.cbar * Cm, qS * a.b * Cn])
-        return F, M
+        out = np.zeros(6)
+        c = controls
+        receiver_kernel(float(v_air_R[0]), float(v_air_R[1]), float(v_air_R[2]),
+                        float(omega_R[0]), float(omega_R[1]), float(omega_R[2]), float(rho),
+                        float(c["elevator"]), float(c["aileron"]), float(c["rudder"]),
+                        float(c["thrust"]), float(c["alpha_ref"]), self.P, self.G, out, 0)
+        return out[:3], out[3:]

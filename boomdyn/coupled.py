@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from aero._jit import njit
+
 from .kinematics import COORDINATES, I_L
 from .model import BODIES, MultibodyModel, load_multibody
 from .params import Friction, load_config
@@ -70,6 +72,41 @@ class BodyKinematics:
     omega_TR_R: np.ndarray
 
 
+@njit
+def _static_combine(a, Minv, il):
+    """l locked: a += tau_l M^-1 e_l with tau_l such that a_l = 0 (``Minv`` upper triangle)."""
+    tau_l = -a[il] / Minv[il, il]
+    for i in range(a.shape[0]):
+        a[i] += tau_l * (Minv[i, il] if i <= il else Minv[il, i])
+    a[il] = 0.0
+    return tau_l
+
+
+@njit
+def _loads_kernel(R_TB, R_TR, F23_R, f12_B, out):
+    """out[0:3] nozzle load in S_B = -R_TB^T R_TR F23_R; out[3:6] = F12 in S_B."""
+    for i in range(3):
+        t = 0.0
+        for k in range(3):
+            Rk = R_TB[0, i] * R_TR[0, k] + R_TB[1, i] * R_TR[1, k] + R_TB[2, i] * R_TR[2, k]
+            t += Rk * F23_R[k]
+        out[i] = -t
+        out[3 + i] = f12_B[i]
+
+
+@njit
+def _to_local(R, lever, F, M, vec):
+    """Force F through the CG and moment M (both S_T) -> joint-frame 6-vector (moment about the
+    joint origin): linear R^T F, angular R^T M + lever x R^T F."""
+    for i in range(3):
+        vec[i] = R[0, i] * F[0] + R[1, i] * F[1] + R[2, i] * F[2]
+        vec[3 + i] = R[0, i] * M[0] + R[1, i] * M[1] + R[2, i] * M[2]
+    fx, fy, fz = vec[0], vec[1], vec[2]
+    vec[3] += lever[1] * fz - lever[2] * fy
+    vec[4] += lever[2] * fx - lever[0] * fz
+    vec[5] += lever[0] * fy - lever[1] * fx
+
+
 def _cross(a, b):
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
                      a[0] * b[1] - a[1] * b[0]])
@@ -92,6 +129,8 @@ class CoupledModel:
         self.geometry = mb.geometry
         self.perm = mb.perm  # public i -> pinocchio index
         self.inv_perm = np.argsort(mb.perm)  # pinocchio index -> public i
+        self.ip_q = self.inv_perm.copy()  # y[ip_q]: pinocchio-order q from a state y = [q, v]
+        self.ip_v = self.inv_perm + 6
         self.il = int(mb.perm[I_L])  # pinocchio index of l
         self.free = np.array([i for i in range(6) if i != self.il])
         self.j_fb, self.j_eb, self.j_r = (mb.body_joint[b] for b in BODIES)
@@ -101,6 +140,28 @@ class CoupledModel:
         self._levers = [np.array(self.model.inertias[j].lever) for j in (self.j_fb, self.j_eb,
                                                                          self.j_r)]
         self._zero6 = np.zeros(6)
+        self._tau = np.zeros(6)
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views into ``self.data`` and ``self._fext`` (Pinocchio returns views of its storage,
+        which stays in place across calls): the hot path reads and writes them without building
+        wrapper objects (about 2.4 us per property access otherwise). ``tests`` check that they
+        track fresh accesses."""
+        d, jf, je, jr = self.data, self.j_fb, self.j_eb, self.j_r
+        self.v_R_fb = d.oMi[jf].rotation  # R_TB
+        self.v_w_fb = d.v[jf].angular  # omega_TB_B
+        self.v_R_eb = d.oMi[je].rotation  # R_TB as well (EB frame has S_B axes)
+        self.v_R_r = d.oMi[jr].rotation  # R_TR
+        self.v_p_r = d.oMi[jr].translation  # nozzle in S_T
+        self.v_vN_r = d.v[jr].linear  # nozzle velocity in S_R
+        self.v_w_r = d.v[jr].angular  # omega_TR_R
+        self.v_f_r = d.f[jr].linear  # F23 in S_R (after RNEA)
+        self.v_f_eb = d.f[je].linear  # F12 in S_B (after RNEA)
+        self.v_fext = [(self._fext[j].linear, self._fext[j].angular) for j in (jf, je, jr)]
+        self.v_fext6 = [self._fext[j].vector for j in (jf, je, jr)]
+        self.v_Minv = d.Minv
+        self._loads_out = np.zeros(6)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -137,17 +198,18 @@ class CoupledModel:
         return self._kinematics(qp, vp)
 
     def _kinematics(self, qp, vp) -> BodyKinematics:
-        d = self.data
-        pin.forwardKinematics(self.model, d, qp, vp)
-        M_fb, M_r = d.oMi[self.j_fb], d.oMi[self.j_r]
-        v_r = d.v[self.j_r]
-        w_r = v_r.angular
+        pin.forwardKinematics(self.model, self.data, qp, vp)
+        return self._kinematics_views(float(qp[self.il]), float(vp[self.il]))
+
+    def _kinematics_views(self, l: float, u6: float) -> BodyKinematics:
+        """BodyKinematics from the current ``data`` (after forwardKinematics)."""
         lever = self._levers[2]
+        R_r, w_r = self.v_R_r.copy(), self.v_w_r.copy()
         return BodyKinematics(
-            R_TB=M_fb.rotation, omega_TB_B=d.v[self.j_fb].angular.copy(),
-            l=float(qp[self.il]), u6=float(vp[self.il]), R_TR=M_r.rotation,
-            p_TR_T=M_r.translation + M_r.rotation @ lever,
-            v_TR_R=v_r.linear + _cross(w_r, lever), omega_TR_R=w_r.copy())
+            R_TB=self.v_R_fb.copy(), omega_TB_B=self.v_w_fb.copy(),
+            l=l, u6=u6, R_TR=R_r,
+            p_TR_T=self.v_p_r + R_r @ lever, v_TR_R=self.v_vN_r + _cross(w_r, lever),
+            omega_TR_R=w_r)
 
     # ------------------------------------------------------------------ dynamics
     def friction_force_l(self, u6: float, direction: float) -> float:
@@ -159,52 +221,56 @@ class CoupledModel:
         return -direction * self.friction.F0 - self.friction.Fk * u6
 
     def _set_fext_T(self, applied) -> None:
-        """Fill fext from ``{body: (force_T, moment_T)}`` at the body's centre of mass."""
+        """Fill fext from ``{body: (force_T, moment_T)}`` at the body's centre of mass (needs
+        ``data.oMi`` current)."""
+        rots = (self.v_R_fb, self.v_R_eb, self.v_R_r)
         for k, body in enumerate(BODIES):
-            j = (self.j_fb, self.j_eb, self.j_r)[k]
+            vec = self.v_fext6[k]
             if applied is None or body not in applied:
-                self._fext[j] = pin.Force.Zero()
+                vec[:] = 0.0
                 continue
             F_T, M_T = applied[body]
-            R = self.data.oMi[j].rotation
-            F_loc = R.T @ np.asarray(F_T, float)
-            M_loc = R.T @ np.asarray(M_T, float) + _cross(self._levers[k], F_loc)
-            self._fext[j] = pin.Force(F_loc, M_loc)
-        for body in applied or ():
-            if body not in BODIES:
-                raise KeyError(f"applied: unknown body {body!r} (known: {', '.join(BODIES)})")
+            _to_local(rots[k], self._levers[k], np.asarray(F_T, dtype=float),
+                      np.asarray(M_T, dtype=float), vec)
+        if applied is not None and len(applied) > sum(b in applied for b in BODIES):
+            bad = next(b for b in applied if b not in BODIES)
+            raise KeyError(f"applied: unknown body {bad!r} (known: {', '.join(BODIES)})")
 
     def set_fext_local(self, wrenches_local) -> None:
         """Fill fext from per-body (force, moment) already in each body's joint frame, moment about
-        the joint origin (the fast path used by the aerodynamics)."""
-        for j, (F, M) in zip((self.j_fb, self.j_eb, self.j_r), wrenches_local, strict=True):
-            self._fext[j] = pin.Force(F, M)
+        the joint origin."""
+        for (lin, ang), (F, M) in zip(self.v_fext, wrenches_local, strict=True):
+            lin[:] = F
+            ang[:] = M
+
+    def _accelerations(self, qp, vp, eb_state: str, direction: float):
+        """Accelerations (Pinocchio order) with the current fext, and the generalized force on l
+        (holding force if static, friction if moving) [N]. No joint wrenches (no RNEA)."""
+        m, d, il = self.model, self.data, self.il
+        if eb_state == "moving":
+            tau = self._tau
+            tau_l = tau[il] = self.friction_force_l(vp[il], direction)
+            return pin.aba(m, d, qp, vp, tau, self._fext).copy(), tau_l
+        if eb_state == "static":
+            # l locked: a = a0 + tau_l M^-1 e_l with tau_l chosen so that a_l = 0, where
+            # a0 = M^-1 (0 - b) (ABA with no joint force). Same as solving the partitioned
+            # M_ff a_f = -b_f (Schur complement); tau_l is the holding force.
+            a = pin.aba(m, d, qp, vp, self._zero6, self._fext).copy()
+            pin.computeMinverse(m, d, qp)  # upper triangle of data.Minv
+            return a, _static_combine(a, self.v_Minv, il)
+        raise ValueError(f"eb_state must be one of {EB_STATES}, got {eb_state!r}")
 
     def _solve(self, qp, vp, eb_state: str, direction: float):
         """Accelerations (Pinocchio order) with the current fext; then RNEA joint wrenches."""
-        m, d, il = self.model, self.data, self.il
-        if eb_state == "moving":
-            tau = self._zero6.copy()
-            tau[il] = self.friction_force_l(vp[il], direction)
-            a = pin.aba(m, d, qp, vp, tau, self._fext).copy()
-        elif eb_state == "static":
-            pin.crba(m, d, qp)
-            M = np.triu(d.M) + np.triu(d.M, 1).T
-            b = pin.rnea(m, d, qp, vp, self._zero6, self._fext)
-            f = self.free
-            a = np.zeros(6)
-            a[f] = np.linalg.solve(M[np.ix_(f, f)], -b[f])
-        else:
-            raise ValueError(f"eb_state must be one of {EB_STATES}, got {eb_state!r}")
-        pin.rnea(m, d, qp, vp, a, self._fext)
+        a, _ = self._accelerations(qp, vp, eb_state, direction)
+        pin.rnea(self.model, self.data, qp, vp, a, self._fext)
         return a
 
     def _loads(self):
         """(nozzle_load_B, f12_B) from the last RNEA (``data.f``); needs ``data.oMi`` current."""
-        d = self.data
-        F23_R = d.f[self.j_r].linear  # force on the receiver from the EB, S_R axes
-        R_BR = d.oMi[self.j_eb].rotation.T @ d.oMi[self.j_r].rotation
-        return -(R_BR @ F23_R), d.f[self.j_eb].linear.copy()  # EB frame has S_B axes
+        o = self._loads_out
+        _loads_kernel(self.v_R_eb, self.v_R_r, self.v_f_r, self.v_f_eb, o)  # EB axes = S_B
+        return o[:3].copy(), o[3:].copy()
 
     def holding_direction(self, q, v, applied=None) -> float:
         """Sign of the static holding force F12x: the direction the EB would start sliding."""

@@ -70,6 +70,16 @@ def u_from_qdot(q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
     ])
 
 
+def u_from_qdot_many(Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """:func:`u_from_qdot` for many states at once: Q, V (n, 6) -> U (n, 6)."""
+    th, tht, pht = Q[:, I_THETA], Q[:, I_THETA_T], Q[:, I_PHI_T]
+    dphi, dth, dl, dpsit, dtht, dpht = V.T
+    sp, cp = np.sin(pht), np.cos(pht)
+    return np.column_stack([dth, dphi * np.sin(th), dpht - dpsit * np.sin(tht),
+                            dtht * cp + dpsit * sp * np.cos(tht),
+                            -dtht * sp + dpsit * cp * np.cos(tht), dl])
+
+
 def qdot_from_u(q: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Coordinate rates from the paper's generalized speeds: paper Eq. 12 and Eq. 16."""
     _, th, _, _, tht, pht = q

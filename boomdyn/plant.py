@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from .coupled import CoupledModel, DynamicsOutput
 
@@ -72,19 +73,45 @@ class Plant:
         if self.backend == "kane":
             return self._evaluate_kane(t, y, mode, inputs)
         m = self.model
-        qp, vp = m.to_pin(y[:6]), m.to_pin(y[6:])
+        qp, vp = y[m.ip_q], y[m.ip_v]
         eb_state, direction = mode
         if eb_state == "static":
             vp[m.il] = 0.0
-        kin = m._kinematics(qp, vp)
         if self.aero is not None:
-            m.set_fext_local(self.aero.wrenches_local(kin, inputs))
+            pin.forwardKinematics(m.model, m.data, qp, vp)
+            self.aero.fill_fext(m, float(qp[m.il]), float(vp[m.il]), inputs)
         else:
+            kin = m._kinematics(qp, vp)
             m._set_fext_T(self.applied(t, kin, inputs) if self.applied is not None else None)
         a = m._solve(qp, vp, eb_state, direction)
         nl, f12 = m._loads()
         return DynamicsOutput(qdd=m.from_pin(a), nozzle_load_B=nl, f12_B=f12, f12x=float(f12[0]),
                               eb_state=eb_state)
+
+    def rhs(self, t, y, mode, inputs, dy):
+        """Integrator hot path: fills ``dy`` (12,) and returns F12x [N] (the holding force if
+        static, the friction if moving). No nozzle loads: they are computed where needed."""
+        self.calls += 1
+        if self.backend == "kane" or self.aero is None:
+            self.calls -= 1
+            d, out = self.derivative(t, y, mode, inputs)
+            dy[:] = d
+            return out.f12x
+        m = self.model
+        qp, vp = y[m.ip_q], y[m.ip_v]
+        eb_state, direction = mode
+        il = m.il
+        if eb_state == "static":
+            vp[il] = 0.0
+        pin.forwardKinematics(m.model, m.data, qp, vp)
+        self.aero.fill_fext(m, qp[il], vp[il], inputs)
+        a, tau_l = m._accelerations(qp, vp, eb_state, direction)
+        dy[:6] = y[6:]
+        dy[6:] = a[m.perm]
+        if eb_state == "static":
+            dy[2] = 0.0
+            dy[8] = 0.0
+        return -tau_l  # F12x = -Q_l (force on the EB along x_B; the joint axis is -x_B)
 
     def derivative(self, t, y, mode, inputs):
         """dy/dt and the dynamics output."""

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.integrate import DOP853, RK45
 from scipy.optimize import brentq
 
-from .kinematics import COORDINATES, I_L, I_PHI, I_THETA, receiver_pose_T, u_from_qdot
+from .kinematics import COORDINATES, I_L, I_PHI, I_THETA, receiver_pose_T, u_from_qdot_many
 from .params import Envelope
 from .plant import Inputs, Plant
 
@@ -241,11 +241,21 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     else:
         holds = None
 
-    def inputs_at(t):
+    held = Inputs(boom_elevator=inputs.boom_elevator, boom_rudder=inputs.boom_rudder,
+                  receiver=inputs.receiver)
+
+    def inputs_at(t, fresh=False):
+        """Inputs at time t (one reused object on the hot path; ``fresh`` for keeping)."""
         if holds is None:
             return inputs
-        return Inputs(boom_elevator=holds[0].value(t), boom_rudder=holds[1].value(t),
-                      receiver=inputs.receiver)
+        obj = Inputs(receiver=inputs.receiver) if fresh else held
+        he, hr = holds
+        de = he.d_k + he.r_k * (t - he.t_k)
+        dr = hr.d_k + hr.r_k * (t - hr.t_k)
+        le, lr = he.limit, hr.limit
+        obj.boom_elevator = le if de > le else (-le if de < -le else de)
+        obj.boom_rudder = lr if dr > lr else (-lr if dr < -lr else dr)
+        return obj
 
     def g_env(y):
         if envelope is None:
@@ -258,11 +268,11 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     env_names = ("l below its minimum", "l above its maximum", "theta below its minimum",
                  "theta above its maximum", "|phi| above its maximum")
 
-    def g_switch(mode, y, out):
+    def g_switch(mode, y, f12x):
         if opt.eb_mode == "static":
             return None
         if mode[0] == "static":
-            return F0 - abs(out.f12x)
+            return F0 - abs(f12x)
         return mode[1] * y[6 + I_L]
 
     samples_t, samples_y, samples_mode, samples_in = [], [], [], []
@@ -274,20 +284,30 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     n_grid = int(math.floor(t_final / grid_dt + 1e-9))
     next_k = 0  # next grid index to record
 
-    def record_until(t_hi, dense, include_hi=False):
+    def record_until(t_hi, solver, include_hi=False, y_hi=None):
+        """Record the grid samples up to t_hi from the step's dense output (built only if a
+        sample lies strictly inside the step)."""
         nonlocal next_k
+        dense = None
         while next_k <= n_grid and next_k * grid_dt <= t_hi + 1e-12 * max(1.0, t_hi):
             tk = next_k * grid_dt
             if tk == t_hi and not include_hi:
                 break
-            add_sample(tk, dense(tk) if dense is not None else y.copy())
+            if solver is None:
+                yk = y.copy()
+            elif y_hi is not None and abs(tk - t_hi) <= 1e-13 * max(1.0, t_hi):
+                yk = y_hi.copy()
+            else:
+                dense = dense or solver.dense_output()
+                yk = dense(tk)
+            add_sample(tk, yk)
             next_k += 1
 
     def add_sample(tk, yk):
         samples_t.append(tk)
         samples_y.append(yk)
         samples_mode.append(mode)
-        samples_in.append(inputs_at(tk))  # the holds change later: keep the inputs used now
+        samples_in.append(inputs_at(tk, fresh=True))  # the holds change later: keep them now
 
     status, message = "completed", f"reached t = {t_final:g} s"
     t = 0.0
@@ -308,35 +328,43 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     ctrl_dt = controller.dt if controller is not None else math.inf
     next_ctrl = 0.0 if controller is not None else math.inf
     h_prev = None
+    solver = None
     just_switched = None  # the mode we came from, if the segment starts at a switch
     cache = {}
+    reuse = {"ok": False}
+    isfinite = math.isfinite
 
     def fun(tt, yy):
-        dy, out = plant.derivative(tt, yy, mode, inputs_at(tt))
-        if not np.all(np.isfinite(dy)):
+        # a restart at a controller sample asks again for f at the last step's end: the
+        # deflection is continuous there (only its rate changes), so the value is the same
+        if reuse["ok"] and cache.get("t") == tt and np.array_equal(cache.get("y"), yy):
+            reuse["ok"] = False
+            return cache["dy"].copy()
+        dy = np.empty(12)
+        f12x = plant.rhs(tt, yy, mode, inputs_at(tt), dy)
+        if not isfinite(dy.sum()):
             raise _Failure(f"non-finite state derivative at t = {tt:.9g} s")
-        cache["t"], cache["y"], cache["out"] = tt, yy, out
+        cache["t"], cache["y"], cache["f12x"], cache["dy"] = tt, yy, f12x, dy
         return dy
 
-    def out_at(tt, yy):
+    def f12x_at(tt, yy):
         if cache.get("t") == tt and np.array_equal(cache.get("y"), yy):
-            return cache["out"]
-        return plant.evaluate(tt, yy, mode, inputs_at(tt))
+            return cache["f12x"]
+        return plant.rhs(tt, yy, mode, inputs_at(tt), np.empty(12))
 
     try:
         while status == "completed" and t < t_final:
             if controller is not None and t >= next_ctrl - 1e-12:
-                out = plant.evaluate(t, y, mode, inputs_at(t))
+                out = plant.evaluate(t, y, mode, inputs_at(t))  # loads with the held command
                 he, hr = holds[0].value(t), holds[1].value(t)
                 re, rr = controller.rates(t, out.nozzle_load_B[1], out.nozzle_load_B[2], he, hr)
                 holds[0].command(t, re)
                 holds[1].command(t, rr)
                 next_ctrl += ctrl_dt
+                reuse["ok"] = just_switched is None  # same mode and state: f(t, y) unchanged
             t_stop = min(next_ctrl, t_final)
-            solver = _SOLVERS[opt.method](fun, t, y, t_stop, rtol=opt.rtol, atol=opt.atol,
-                                          first_step=min(h_prev, t_stop - t) if h_prev else None)
-            out0 = out_at(t, y)
-            g_sw_old = g_switch(mode, y, out0)
+            solver = _restart(solver, fun, t, y, t_stop, h_prev, opt, cache, reuse)
+            g_sw_old = g_switch(mode, y, f12x_at(t, y))
             g_env_old = g_env(y)
             first = True
             while True:
@@ -346,9 +374,10 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 t_old, t_new, y_new = solver.t_old, solver.t, solver.y
                 if not np.all(np.isfinite(y_new)):
                     raise _Failure(f"non-finite state at t = {t_new:.9g} s")
-                h_prev = t_new - t_old
-                out_new = out_at(t_new, y_new)
-                g_sw_new = g_switch(mode, y_new, out_new)
+                # next segment starts with the step the solver proposes, not with a step cut
+                # short to land on a controller sample or the horizon
+                h_prev = solver.h_abs if solver.h_abs > 0 else t_new - t_old
+                g_sw_new = g_switch(mode, y_new, f12x_at(t_new, y_new))
                 g_env_new = g_env(y_new)
                 if first and just_switched is not None and g_sw_new is not None \
                         and g_sw_new < 0.0 and g_sw_old <= 0.0:
@@ -372,8 +401,7 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 if g_sw_new is not None and g_sw_old > 0.0 and g_sw_new <= 0.0:
                     hits.append(("sw", 0))
                 if not hits:
-                    dense = solver.dense_output()
-                    record_until(t_new, dense, include_hi=True)
+                    record_until(t_new, solver, include_hi=True, y_hi=y_new)
                     g_sw_old, g_env_old = g_sw_new, g_env_new
                     t, y = t_new, y_new.copy()
                     if progress is not None:
@@ -388,7 +416,7 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                     yy = dense(tt)
                     if kind == "env":
                         return g_env(yy)[i]
-                    return g_switch(mode, yy, plant.evaluate(tt, yy, mode, inputs_at(tt)))
+                    return g_switch(mode, yy, plant.rhs(tt, yy, mode, inputs_at(tt), np.empty(12)))
 
                 roots = []
                 for kind, i in hits:
@@ -399,7 +427,7 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 roots.sort()
                 t_e, kind, i = roots[0]
                 y_e = dense(t_e)
-                record_until(t_e, dense, include_hi=False)
+                record_until(t_e, solver, include_hi=False)
                 t, y = t_e, y_e.copy()
                 if kind == "env":
                     status, message = "disconnect", f"disconnect at t = {t_e:.6f} s: " \
@@ -425,6 +453,22 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
         events.append(Event(t, "failure", message))
     return _assemble(plant, samples_t, samples_y, samples_mode, samples_in, events, status,
                      message, plant.calls - nfev0)
+
+
+def _restart(solver, fun, t, y, t_stop, h_prev, opt, cache, reuse):
+    """A solver from (t, y) to t_stop. Constructing scipy's solver costs about 50 us, a lot at one
+    restart per controller sample: an existing one is reset instead (its documented state t, y,
+    t_bound, status, plus the Runge-Kutta step size and the derivative at the start)."""
+    first = min(h_prev, t_stop - t) if h_prev else None
+    if solver is None or not reuse["ok"]:
+        return _SOLVERS[opt.method](fun, t, y, t_stop, rtol=opt.rtol, atol=opt.atol,
+                                    first_step=first)
+    reuse["ok"] = False
+    solver.t, solver.y, solver.t_old, solver.t_bound = t, y, None, t_stop
+    solver.f = cache["dy"].copy()  # f(t, y) unchanged at a controller sample (see fun)
+    solver.status = "running"
+    solver.h_abs = first
+    return solver
 
 
 def _switch(plant: Plant, t, y, mode, inputs, F0, can_stick=True):
@@ -460,18 +504,26 @@ def _assemble(plant, ts, ys, modes, ins, events, status, message, nfev):
     el, ru = np.zeros(n), np.zeros(n)
     u = np.zeros((n, 6))
     p = np.zeros((n, 3))
-    g = plant.model.geometry
+    m = plant.model
+    g = m.geometry
+    lever = g.p_NR_R
+    views = plant.backend == "pinocchio"  # evaluate leaves Pinocchio's kinematics current
     calls = plant.calls
     for k in range(n):
         inp = ins[k]
         try:
             out = plant.evaluate(t[k], Y[k], modes[k], inp)
             nl[k], f12x[k] = out.nozzle_load_B, out.f12x
+            ok = True
         except Exception:  # a failed state: keep NaN loads, the trajectory stays
             nl[k], f12x[k] = np.nan, np.nan
+            ok = False
         el[k], ru[k] = inp.boom_elevator, inp.boom_rudder
-        u[k] = u_from_qdot(Y[k, :6], Y[k, 6:])
-        p[k] = receiver_pose_T(Y[k, :6], g.p_TP_T, g.L_FB, g.p_NR_R)[0]
+        if views and ok:
+            p[k] = m.v_p_r + m.v_R_r @ lever
+        else:
+            p[k] = receiver_pose_T(Y[k, :6], g.p_TP_T, g.L_FB, g.p_NR_R)[0]
+    u = u_from_qdot_many(Y[:, :6], Y[:, 6:]) if n else u
     plant.calls = calls  # post-processing is not integration work
     return SimResult(t=t, q=Y[:, :6].copy(), v=Y[:, 6:].copy(), u=u, nozzle_load_B=nl,
                      f12x=f12x, eb_state=np.array([m[0] for m in modes], dtype=object),
