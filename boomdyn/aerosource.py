@@ -84,6 +84,7 @@ class AeroSource:
         self._fused = isinstance(self.receiver, StabilityDerivativeReceiver)
         self._buf = np.zeros(18)
         self._X = np.zeros(17)
+        self._rec_packed = None  # the receiver-controls dict last packed into _X
         self._X[9:17] = [self.speed, self.rho, self.L_FB, *self.p_NR_R, self.boom.kn,
                          self.boom.ka]
 
@@ -114,8 +115,10 @@ class AeroSource:
             return
         b, r, c, X = self.boom, self.receiver, inputs.receiver, self._X
         X[0], X[1], X[2], X[3] = l, u6, inputs.boom_elevator, inputs.boom_rudder
-        X[4], X[5], X[6] = c["elevator"], c["aileron"], c["rudder"]
-        X[7], X[8] = c["thrust"], c["alpha_ref"]
+        if c is not self._rec_packed:  # receiver trim controls: constant over a run
+            X[4], X[5], X[6] = c["elevator"], c["aileron"], c["rudder"]
+            X[7], X[8] = c["thrust"], c["alpha_ref"]
+            self._rec_packed = c
         f1, f2, f3 = model.v_fext6
         _coupled_kernel(model.v_R_fb, model.v_w_fb, model.v_R_r, model.v_vN_r, model.v_w_r, X,
                         b.P, b.xg, b.wg, r.P, r.G, self._buf, f1, f2, f3)

@@ -8,12 +8,37 @@ callable ``applied(t, kin, inputs) -> {body: (force_T, moment_T)}``, or are abse
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
 
+from aero._jit import njit
+
 from .coupled import CoupledModel, DynamicsOutput
+
+
+@njit
+def _split(y, ip, qp, vp, il, static):
+    """Pinocchio-order q and v from the public state y = [q, v]; v_l = 0 when static."""
+    for i in range(6):
+        qp[i] = y[ip[i]]
+        vp[i] = y[6 + ip[i]]
+    if static:
+        vp[il] = 0.0
+
+
+@njit
+def _assemble_dy(y, a, perm, static, dy):
+    """dy = [v, qdd] in public order from Pinocchio-order accelerations a."""
+    for i in range(6):
+        dy[i] = y[6 + i]
+        dy[6 + i] = a[perm[i]]
+    if static:
+        dy[2] = 0.0
+        dy[8] = 0.0
 
 
 def _receiver_default():
@@ -26,12 +51,17 @@ class Inputs:
 
     boom_elevator, boom_rudder : boom surface deflections [rad]
     receiver : receiver trim controls: elevator, aileron, rudder [rad], thrust [N], and alpha_ref
-        [rad], the angle of attack the augmentation holds
+        [rad], the angle of attack the augmentation holds. Read-only (a mapping proxy): make a
+        new Inputs to change them (the hot path packs them once per object).
     """
 
     boom_elevator: float = 0.0
     boom_rudder: float = 0.0
-    receiver: dict = field(default_factory=_receiver_default)
+    receiver: Mapping = field(default_factory=_receiver_default)
+
+    def __post_init__(self):
+        if not isinstance(self.receiver, MappingProxyType):
+            self.receiver = MappingProxyType(dict(self.receiver))
 
 
 class Plant:
@@ -51,6 +81,7 @@ class Plant:
         self.applied = applied
         self.backend = backend
         self.calls = 0
+        self._qp, self._vp = np.zeros(6), np.zeros(6)
         if backend == "kane":
             from .kane import KaneModel
 
@@ -98,19 +129,15 @@ class Plant:
             dy[:] = d
             return out.f12x
         m = self.model
-        qp, vp = y[m.ip_q], y[m.ip_v]
+        qp, vp = self._qp, self._vp
         eb_state, direction = mode
         il = m.il
-        if eb_state == "static":
-            vp[il] = 0.0
+        static = eb_state == "static"
+        _split(y, m.ip_q, qp, vp, il, static)
         pin.forwardKinematics(m.model, m.data, qp, vp)
         self.aero.fill_fext(m, qp[il], vp[il], inputs)
         a, tau_l = m._accelerations(qp, vp, eb_state, direction)
-        dy[:6] = y[6:]
-        dy[6:] = a[m.perm]
-        if eb_state == "static":
-            dy[2] = 0.0
-            dy[8] = 0.0
+        _assemble_dy(y, a, m.perm, static, dy)
         return -tau_l  # F12x = -Q_l (force on the EB along x_B; the joint axis is -x_B)
 
     def derivative(self, t, y, mode, inputs):

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.integrate import DOP853, RK45
 from scipy.optimize import brentq
 
+from .integrators import HAVE_TABLES, Dop853, Rk45
 from .kinematics import COORDINATES, I_L, I_PHI, I_THETA, receiver_pose_T, u_from_qdot_many
 from .params import Envelope
 from .plant import Inputs, Plant
@@ -39,7 +40,8 @@ class SimOptions:
     """Integration options.
 
     rtol, atol : integrator tolerances (atol applies to rad, m, rad/s and m/s alike)
-    method : "DOP853" (default) or "RK45"
+    method : "auto" (default: DOP853, or RK45 when a sampled controller caps the steps; chosen by
+        the measured errors in benchmarks/README.md), "DOP853" or "RK45"
     output_dt : sampling interval of the result [s] (event instants are added)
     eb_mode : "switching" (paper section 2.3), "static" (never slides) or "moving" (never locked;
         sign(u6) in paper Eq. 14 regularized over 1 mm/s, see ``coupled.V_REGULARIZE``)
@@ -48,14 +50,14 @@ class SimOptions:
 
     rtol: float = 1e-9
     atol: float = 1e-9
-    method: str = "DOP853"
+    method: str = "auto"
     output_dt: float = 0.01
     eb_mode: str = "switching"
     max_events: int = 20000
 
     def __post_init__(self):
-        if self.method not in _SOLVERS:
-            raise ValueError(f"method must be one of {sorted(_SOLVERS)}, got {self.method!r}")
+        if self.method not in ("auto", *_SOLVERS):
+            raise ValueError(f"method must be auto, DOP853 or RK45, got {self.method!r}")
         if self.eb_mode not in EB_MODES:
             raise ValueError(f"eb_mode must be one of {EB_MODES}, got {self.eb_mode!r}")
         for k in ("rtol", "atol", "output_dt"):
@@ -326,24 +328,21 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
             events.append(ev)
             samples_mode[-1] = mode
     ctrl_dt = controller.dt if controller is not None else math.inf
+    method = opt.method
+    if method == "auto":
+        method = "RK45" if controller is not None else "DOP853"
     next_ctrl = 0.0 if controller is not None else math.inf
     h_prev = None
     solver = None
     just_switched = None  # the mode we came from, if the segment starts at a switch
     cache = {}
     reuse = {"ok": False}
-    isfinite = math.isfinite
 
     def fun(tt, yy):
-        # a restart at a controller sample asks again for f at the last step's end: the
-        # deflection is continuous there (only its rate changes), so the value is the same
-        if reuse["ok"] and cache.get("t") == tt and np.array_equal(cache.get("y"), yy):
-            reuse["ok"] = False
-            return cache["dy"].copy()
+        # no finiteness check here (5 us a call): a non-finite stage makes the step's error norm
+        # non-finite, and the step fails with that message
         dy = np.empty(12)
         f12x = plant.rhs(tt, yy, mode, inputs_at(tt), dy)
-        if not isfinite(dy.sum()):
-            raise _Failure(f"non-finite state derivative at t = {tt:.9g} s")
         cache["t"], cache["y"], cache["f12x"], cache["dy"] = tt, yy, f12x, dy
         return dy
 
@@ -361,9 +360,11 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 holds[0].command(t, re)
                 holds[1].command(t, rr)
                 next_ctrl += ctrl_dt
-                reuse["ok"] = just_switched is None  # same mode and state: f(t, y) unchanged
+                # the deflection is continuous at a sample (only its rate changes): f(t, y) of
+                # the last step's end holds for the new segment
+                reuse["ok"] = cache.get("t") == t and np.array_equal(cache.get("y"), y)
             t_stop = min(next_ctrl, t_final)
-            solver = _restart(solver, fun, t, y, t_stop, h_prev, opt, cache, reuse)
+            solver = _restart(solver, fun, t, y, t_stop, h_prev, opt, cache, reuse, method)
             g_sw_old = g_switch(mode, y, f12x_at(t, y))
             g_env_old = g_env(y)
             first = True
@@ -455,20 +456,22 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                      message, plant.calls - nfev0)
 
 
-def _restart(solver, fun, t, y, t_stop, h_prev, opt, cache, reuse):
-    """A solver from (t, y) to t_stop. Constructing scipy's solver costs about 50 us, a lot at one
-    restart per controller sample: an existing one is reset instead (its documented state t, y,
-    t_bound, status, plus the Runge-Kutta step size and the derivative at the start)."""
+def _restart(solver, fun, t, y, t_stop, h_prev, opt, cache, reuse, method):
+    """A solver from (t, y) to t_stop: the lean DOP853 restarted in place (with f(t, y) from the
+    cache at a controller sample, where it is unchanged), or a new scipy solver (RK45, or DOP853
+    where scipy's tables are not importable)."""
     first = min(h_prev, t_stop - t) if h_prev else None
-    if solver is None or not reuse["ok"]:
-        return _SOLVERS[opt.method](fun, t, y, t_stop, rtol=opt.rtol, atol=opt.atol,
-                                    first_step=first)
-    reuse["ok"] = False
-    solver.t, solver.y, solver.t_old, solver.t_bound = t, y, None, t_stop
-    solver.f = cache["dy"].copy()  # f(t, y) unchanged at a controller sample (see fun)
-    solver.status = "running"
-    solver.h_abs = first
-    return solver
+    f0 = None
+    if reuse["ok"]:
+        reuse["ok"] = False
+        f0 = cache["dy"]
+    if method == "RK45" or HAVE_TABLES:
+        if solver is None:
+            cls = Rk45 if method == "RK45" else Dop853
+            return cls(fun, t, y, t_stop, opt.rtol, opt.atol, first_step=first, f0=f0)
+        solver.restart(t, y, t_stop, first_step=first, f0=f0)
+        return solver
+    return _SOLVERS[method](fun, t, y, t_stop, rtol=opt.rtol, atol=opt.atol, first_step=first)
 
 
 def _switch(plant: Plant, t, y, mode, inputs, F0, can_stick=True):

@@ -1,0 +1,258 @@
+"""Lean embedded Runge-Kutta solvers for the simulator's hot loop.
+
+- :class:`Dop853`: Dormand-Prince 8(5,3) (Hairer's DOP853), for free runs;
+- :class:`Rk45`: Dormand-Prince 5(4), for runs whose steps are capped by a sampled controller
+  (one 12-stage DOP853 step per 20 ms sample is far more accurate than asked; see benchmarks).
+
+Same methods, coefficient tables, error norms and step-size control as scipy's ``DOP853`` and
+``RK45``; the stage arithmetic is compiled (numba) and a solver restarts in place (a new segment
+after an event or a controller sample) without being rebuilt. scipy's generic solvers spend about
+12 us of Python per stage, as much as the coupled model's whole right-hand side.
+
+The DOP853 tables come from scipy's (non-public) coefficient module; if it cannot be imported the
+simulator falls back to scipy's own ``DOP853`` class (same steps, slower).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import RK45 as _SciRK45
+
+from aero._jit import njit
+
+try:  # scipy's tables for DOP853 (Hairer's coefficients) and its initial step selection
+    from scipy.integrate._ivp import dop853_coefficients as _C
+    from scipy.integrate._ivp.common import select_initial_step as _select_initial_step
+
+    HAVE_TABLES = True
+except ImportError:  # pragma: no cover
+    HAVE_TABLES = False
+
+SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+
+
+@njit
+def _stage_state(y, K, a, s, h, out):
+    """out = y + h * sum_{j < s} a[j] K[j]."""
+    n = y.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for j in range(s):
+            acc += a[j] * K[j, i]
+        out[i] = y[i] + h * acc
+
+
+@njit
+def _error_norm(K, E5, E3, h, y, y_new, rtol, atol):
+    """DOP853's combined 5th/3rd order error norm (as scipy)."""
+    n = y.shape[0]
+    e5 = 0.0
+    e3 = 0.0
+    for i in range(n):
+        sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+        a5 = 0.0
+        a3 = 0.0
+        for j in range(K.shape[0]):
+            a5 += K[j, i] * E5[j]
+            a3 += K[j, i] * E3[j]
+        a5 /= sc
+        a3 /= sc
+        e5 += a5 * a5
+        e3 += a3 * a3
+    if e5 == 0.0 and e3 == 0.0:
+        return 0.0
+    return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * n)
+
+
+@njit
+def _dense_eval(F, y_old, x, out):
+    """DOP853 interpolant at x = (t - t_old) / h (scipy's Dop853DenseOutput)."""
+    n = y_old.shape[0]
+    m = F.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    for k in range(m):
+        f = F[m - 1 - k]
+        fac = x if k % 2 == 0 else 1.0 - x
+        for i in range(n):
+            out[i] = (out[i] + f[i]) * fac
+    for i in range(n):
+        out[i] += y_old[i]
+
+
+class Dense:
+    """Interpolant over the last step: ``dense(t)`` for t_old <= t <= t."""
+
+    def __init__(self, t_old, t, y_old, F):
+        self.t_old, self.t, self.h, self.y_old, self.F = t_old, t, t - t_old, y_old, F
+
+    def __call__(self, t):
+        out = np.empty_like(self.y_old)
+        _dense_eval(self.F, self.y_old, (t - self.t_old) / self.h, out)
+        return out
+
+
+class Dop853:
+    """Forward-in-time DOP853 with the attributes the simulator uses: ``t, y, t_old, status,
+    h_abs, step(), dense_output(), restart()``."""
+
+    def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
+        self.fun = fun
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.n_stages = _C.N_STAGES
+        self.A = np.ascontiguousarray(_C.A[: self.n_stages, : self.n_stages])
+        self.B = np.ascontiguousarray(_C.B)
+        self.C = np.ascontiguousarray(_C.C[: self.n_stages])
+        self.E3, self.E5 = np.ascontiguousarray(_C.E3), np.ascontiguousarray(_C.E5)
+        self.D = np.ascontiguousarray(_C.D)
+        self.A_EXTRA = np.ascontiguousarray(_C.A[self.n_stages + 1:])
+        self.C_EXTRA = np.ascontiguousarray(_C.C[self.n_stages + 1:])
+        n = len(y0)
+        self.K_ext = np.empty((_C.N_STAGES_EXTENDED, n))
+        self.K = self.K_ext[: self.n_stages + 1]
+        self._ys = np.empty(n)
+        self._order = 7  # error estimator order
+        self.restart(t0, y0, t_bound, first_step, f0)
+
+    def _error(self, h, y, y_new):
+        return _error_norm(self.K, self.E5, self.E3, h, y, y_new, self.rtol, self.atol)
+
+    def restart(self, t0, y0, t_bound, first_step=None, f0=None):
+        """Start a new segment at (t0, y0) (``f0`` = fun(t0, y0) when already known)."""
+        self.t, self.y, self.t_bound, self.t_old = float(t0), np.array(y0, float), t_bound, None
+        self.y_old = None
+        self.f = np.array(f0, float) if f0 is not None else self.fun(self.t, self.y)
+        if first_step is None:
+            self.h_abs = _select_initial_step(self.fun, self.t, self.y, t_bound, np.inf, self.f,
+                                              1.0, 7, self.rtol, self.atol)
+        else:
+            self.h_abs = float(first_step)
+        self.h_previous = None
+        self.status = "finished" if self.t >= t_bound else "running"
+
+    def _rk_step(self, t, y, h):
+        K, A, C, ys, fun = self.K, self.A, self.C, self._ys, self.fun
+        K[0] = self.f
+        for s in range(1, self.n_stages):
+            _stage_state(y, K, A[s], s, h, ys)
+            K[s] = fun(t + C[s] * h, ys.copy())
+        y_new = np.empty_like(y)
+        _stage_state(y, K, self.B, self.n_stages, h, y_new)
+        f_new = fun(t + h, y_new)
+        K[-1] = f_new
+        return y_new, f_new
+
+    def step(self):
+        """One accepted step (scipy's step-size control); returns None or a failure message."""
+        if self.t >= self.t_bound:
+            self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
+            return None
+        t, y = self.t, self.y
+        min_step = 10 * abs(np.nextafter(t, np.inf) - t)
+        h_abs = max(self.h_abs, min_step)
+        rejected = False
+        while True:
+            if h_abs < min_step:
+                self.status = "failed"
+                return "Required step size is less than spacing between numbers."
+            t_new = min(t + h_abs, self.t_bound)
+            h = t_new - t
+            h_abs = abs(h)
+            y_new, f_new = self._rk_step(t, y, h)
+            err = self._error(h, y, y_new)
+            if not math.isfinite(err):  # a stage produced NaN/inf: no step size can fix it
+                self.status = "failed"
+                return f"non-finite right-hand side in the step from t = {t:.9g} s"
+            if err < 1:
+                factor = MAX_FACTOR if err == 0 else min(MAX_FACTOR,
+                                                         SAFETY * err ** (-1 / (self._order + 1)))
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs *= factor
+                break
+            h_abs *= max(MIN_FACTOR, SAFETY * err ** (-1 / (self._order + 1)))
+            rejected = True
+        self.h_previous, self.y_old = h, y
+        self.t_old, self.t, self.y, self.h_abs, self.f = t, t_new, y_new, h_abs, f_new
+        if self.t >= self.t_bound:
+            self.status = "finished"
+        return None
+
+    def dense_output(self) -> Dense:
+        K, h = self.K_ext, self.h_previous
+        for k, s in enumerate(range(self.n_stages + 1, K.shape[0])):
+            _stage_state(self.y_old, K, self.A_EXTRA[k], s, h, self._ys)
+            K[s] = self.fun(self.t_old + self.C_EXTRA[k] * h, self._ys.copy())
+        F = np.empty((_C.INTERPOLATOR_POWER, len(self.y)))
+        dy = self.y - self.y_old
+        F[0] = dy
+        F[1] = h * K[0] - dy
+        F[2] = 2 * dy - h * (self.f + K[0])
+        F[3:] = h * (self.D @ K)
+        return Dense(self.t_old, self.t, self.y_old.copy(), F)
+
+
+@njit
+def _rms_error_norm(K, E, h, y, y_new, rtol, atol):
+    """scipy's RK error norm: RMS of h K^T E / scale."""
+    n = y.shape[0]
+    acc = 0.0
+    for i in range(n):
+        sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+        e = 0.0
+        for j in range(K.shape[0]):
+            e += K[j, i] * E[j]
+        e = h * e / sc
+        acc += e * e
+    return math.sqrt(acc / n)
+
+
+class _RkDense:
+    """scipy's RkDenseOutput: y_old + h Q [x, x^2, ...]."""
+
+    def __init__(self, t_old, t, y_old, Q):
+        self.t_old, self.t, self.h, self.y_old, self.Q = t_old, t, t - t_old, y_old, Q
+
+    def __call__(self, t):
+        x = (t - self.t_old) / self.h
+        p = np.cumprod(np.full(self.Q.shape[1], x))
+        return self.y_old + self.h * (self.Q @ p)
+
+
+class Rk45(Dop853):
+    """Dormand-Prince 5(4) with scipy's RK45 tables (public class attributes)."""
+
+    def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
+        self.fun = fun
+        self.rtol, self.atol = float(rtol), float(atol)
+        self.n_stages = _SciRK45.n_stages
+        self.A = np.ascontiguousarray(_SciRK45.A)
+        self.B = np.ascontiguousarray(_SciRK45.B)
+        self.C = np.ascontiguousarray(_SciRK45.C)
+        self.E = np.ascontiguousarray(_SciRK45.E)
+        self.P = np.ascontiguousarray(_SciRK45.P)
+        n = len(y0)
+        self.K = np.empty((self.n_stages + 1, n))
+        self._ys = np.empty(n)
+        self._order = 4  # error estimator order
+        self.restart(t0, y0, t_bound, first_step, f0)
+
+    def restart(self, t0, y0, t_bound, first_step=None, f0=None):
+        self.t, self.y, self.t_bound, self.t_old = float(t0), np.array(y0, float), t_bound, None
+        self.y_old = None
+        self.f = np.array(f0, float) if f0 is not None else self.fun(self.t, self.y)
+        if first_step is None:
+            self.h_abs = _select_initial_step(self.fun, self.t, self.y, t_bound, np.inf, self.f,
+                                              1.0, 4, self.rtol, self.atol)
+        else:
+            self.h_abs = float(first_step)
+        self.h_previous = None
+        self.status = "finished" if self.t >= t_bound else "running"
+
+    def _error(self, h, y, y_new):
+        return _rms_error_norm(self.K, self.E, h, y, y_new, self.rtol, self.atol)
+
+    def dense_output(self):
+        return _RkDense(self.t_old, self.t, self.y_old.copy(), self.K.T @ self.P)
