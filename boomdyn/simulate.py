@@ -380,8 +380,18 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 h_prev = solver.h_abs if solver.h_abs > 0 else t_new - t_old
                 g_sw_new = g_switch(mode, y_new, f12x_at(t_new, y_new))
                 g_env_new = g_env(y_new)
+                t_lo = t_old  # where the sign-change search of this step starts
                 if first and just_switched is not None and g_sw_new is not None \
-                        and g_sw_new < 0.0 and g_sw_old <= 0.0:
+                        and g_sw_old <= 0.0:
+                    # right after a switch the switching function starts at zero: judge the new
+                    # mode just after the switch (the first step may be long enough to reach the
+                    # next crossing, which the search below then finds)
+                    t_lo = t_old + 1e-3 * (t_new - t_old)
+                    y_lo = solver.dense_output()(t_lo)
+                    g_sw_old = g_switch(mode, y_lo, plant.rhs(t_lo, y_lo, mode, inputs_at(t_lo),
+                                                              np.empty(12)))
+                if first and just_switched is not None and g_sw_new is not None \
+                        and g_sw_old < 0.0:
                     if opt.eb_mode == "moving":
                         raise _Failure(
                             f"always-moving model cannot continue at t = {t:.6f} s: u6 = 0 with "
@@ -395,12 +405,18 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                         y[6 + I_L] = 0.0
                     break
                 first = False
-                hits = []
+                hits = []  # (kind, index, bracket start, bracket end)
                 for i, (go, gn) in enumerate(zip(g_env_old, g_env_new, strict=True)):
                     if go > 0.0 and gn <= 0.0:
-                        hits.append(("env", i))
-                if g_sw_new is not None and g_sw_old > 0.0 and g_sw_new <= 0.0:
-                    hits.append(("sw", 0))
+                        hits.append(("env", i, t_old, t_new))
+                if g_sw_new is not None and g_sw_old > 0.0:
+                    if g_sw_new <= 0.0:
+                        hits.append(("sw", 0, t_lo, t_new))
+                    else:  # both ends positive: a double crossing inside the step?
+                        br = _interior_crossing(solver, mode, F0, g_sw_old, g_sw_new, t_lo,
+                                                t_new, g_switch, plant, inputs_at)
+                        if br is not None:
+                            hits.append(("sw", 0, *br))
                 if not hits:
                     record_until(t_new, solver, include_hi=True, y_hi=y_new)
                     g_sw_old, g_env_old = g_sw_new, g_env_new
@@ -420,10 +436,10 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                     return g_switch(mode, yy, plant.rhs(tt, yy, mode, inputs_at(tt), np.empty(12)))
 
                 roots = []
-                for kind, i in hits:
-                    ga = g_of(t_old, kind, i)
-                    tr = t_old if ga <= 0 else brentq(g_of, t_old, t_new, args=(kind, i),
-                                                      xtol=1e-14, rtol=4 * np.finfo(float).eps)
+                for kind, i, ta, tb in hits:
+                    ga = g_of(ta, kind, i)
+                    tr = ta if ga <= 0 else brentq(g_of, ta, tb, args=(kind, i),
+                                                   xtol=1e-14, rtol=4 * np.finfo(float).eps)
                     roots.append((tr, kind, i))
                 roots.sort()
                 t_e, kind, i = roots[0]
@@ -454,6 +470,46 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
         events.append(Event(t, "failure", message))
     return _assemble(plant, samples_t, samples_y, samples_mode, samples_in, events, status,
                      message, plant.calls - nfev0)
+
+
+_X_PROBE = np.linspace(0.0, 1.0, 17)[1:-1]  # interior probe points of a step, as fractions
+_H = (2 * _X_PROBE**3 - 3 * _X_PROBE**2 + 1, _X_PROBE**3 - 2 * _X_PROBE**2 + _X_PROBE,
+      -2 * _X_PROBE**3 + 3 * _X_PROBE**2, _X_PROBE**3 - _X_PROBE**2)  # cubic Hermite basis
+
+
+def _interior_crossing(solver, mode, F0, g0, g1, t0, t1, g_switch, plant, inputs_at):
+    """Bracket (ta, tb) of a switching-function sign change inside a step whose ends are both
+    positive (u6 dipping through zero and back within one step, or |F12x| exceeding F0 briefly),
+    or None. Moving: a cubic Hermite of s*u6 from its exact end derivatives flags a dip, which
+    the dense output confirms. Static: when F0 - |F12x| comes within 15 % of F0 at an end, it is
+    evaluated on the dense output at interior points."""
+    h = t1 - t0
+    if mode[0] == "moving":
+        s = mode[1]
+        d0, d1 = s * solver.K[0][6 + I_L], s * solver.f[6 + I_L]
+        p = g0 * _H[0] + h * d0 * _H[1] + g1 * _H[2] + h * d1 * _H[3]
+        if p.min() > 0.0:
+            return None
+        dense = solver.dense_output()
+        g = [s * dense(t0 + x * h)[6 + I_L] for x in _X_PROBE]
+    else:
+        if min(g0, g1) > 0.15 * F0:
+            return None
+        dense = solver.dense_output()
+        g = []
+        for x in _X_PROBE[1::2]:
+            tt = t0 + x * h
+            yy = dense(tt)
+            g.append(g_switch(mode, yy, plant.rhs(tt, yy, mode, inputs_at(tt), np.empty(12))))
+        xs = _X_PROBE[1::2]
+        for k, gk in enumerate(g):
+            if gk <= 0.0:
+                return (t0 + (xs[k - 1] if k else 0.0) * h, t0 + xs[k] * h)
+        return None
+    for k, gk in enumerate(g):
+        if gk <= 0.0:
+            return (t0 + (_X_PROBE[k - 1] if k else 0.0) * h, t0 + _X_PROBE[k] * h)
+    return None
 
 
 def _restart(solver, fun, t, y, t_stop, h_prev, opt, cache, reuse, method):

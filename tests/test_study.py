@@ -151,3 +151,27 @@ def test_report_written(tmp_path, study):
         assert f"![{name}]({name}/{name}.png)" in text
     assert "| fig7.rms |" in text and "position" in text
     assert np.isfinite(study["fig4"].trim.q).all()
+
+
+@pytest.mark.parametrize("name", ["fig4", "fig5b", "fig6a", "fig7"])
+def test_default_tolerances_match_tight_reference(name):
+    """Same switching sequence as a DOP853 run at rtol = atol = 1e-12, end state within 1e-6
+    (regression: a reversal of u6 inside one long step used to be missed)."""
+    from boomdyn import runner
+    from boomdyn.runner import run_case
+
+    system = System.build()
+    tr = trim(system)
+    scen = load_scenario(name)
+    orig = runner.SimOptions
+    for case in scen.cases:
+        r = run_case(system, tr, scen, case).result
+        runner.SimOptions = lambda **kw: orig(**{**kw, "method": "DOP853"})
+        try:
+            ref = run_case(system, tr, scen, case, rtol=1e-12, atol=1e-12).result
+        finally:
+            runner.SimOptions = orig
+        assert [e.kind for e in r.events] == [e.kind for e in ref.events], case.name
+        assert np.allclose([e.t for e in r.events], [e.t for e in ref.events], atol=1e-6)
+        a, b = np.r_[r.q[-1], r.v[-1]], np.r_[ref.q[-1], ref.v[-1]]
+        assert np.max(np.abs(a - b)) <= 1e-6 * np.max(np.abs(b)), case.name
