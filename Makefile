@@ -24,6 +24,7 @@ demo: $(STAMP)
 	$(BIN)/boomdyn study --out out/
 
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q -e ".[bench]"
 	for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
 lint: $(STAMP)
