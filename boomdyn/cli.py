@@ -106,6 +106,26 @@ def cmd_modes(args) -> int:
     return 0
 
 
+def cmd_view(args) -> int:
+    import os
+
+    if not os.path.isfile(args.result):
+        raise ConfigError(args.result, "<file>", "no such result CSV")
+    if not (args.speed > 0 and math.isfinite(args.speed)):
+        raise ConfigError("<command line>", "--speed", f"must be positive, got {args.speed!r}")
+    try:
+        from viewer.replay import replay  # the optional extra, imported only here
+    except ImportError as exc:
+        print(f"boomdyn view needs the viewer extra (pip install 'boomdyn[viewer]'): {exc}",
+              file=sys.stderr)
+        return 2
+    try:
+        return replay(args.result, speed=args.speed, html=args.html, hold=args.hold,
+                      urdf=args.urdf)
+    except ValueError as exc:
+        raise ConfigError(args.result, "<csv>", str(exc)) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="boomdyn", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -119,8 +139,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_condition(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_modes)
+    p = sub.add_parser("view", help="replay a result CSV in meshcat (optional extra 'viewer')")
+    p.add_argument("result", help="a result CSV written by 'boomdyn run'")
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed (default 1)")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML page and exit")
+    p.add_argument("--hold", type=float, help="serve for this many seconds, then stop")
+    p.add_argument("--urdf", metavar="FILE", help="URDF of the system (default: packaged)")
+    p.set_defaults(func=cmd_view)
     for name, mod in (("check", "check"), ("scenarios", "study"), ("run", "study"),
-                      ("study", "study"), ("view", "viewcmd")):
+                      ("study", "study")):
         try:
             module = __import__(f"boomdyn.{mod}", fromlist=["register"])
         except ImportError:

@@ -161,6 +161,9 @@ def atomic_write_text(path, text: str) -> None:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results get the usual mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -222,7 +225,7 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     controller : object with ``dt`` [s] and ``rates(t, fy, fz, elevator, rudder) -> (rate_e,
         rate_r)`` [rad/s]; run every ``dt`` with zero-order hold (boom ALAS)
     surface_limits : ((limit_e, rate_e), (limit_r, rate_r)) [rad, rad/s] for the controller
-    progress : optional callable(t) called after each step
+    progress : optional callable(t, y) called after each step
 
     Returns
     -------
@@ -422,7 +425,7 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                     g_sw_old, g_env_old = g_sw_new, g_env_new
                     t, y = t_new, y_new.copy()
                     if progress is not None:
-                        progress(t)
+                        progress(t, y)
                     if solver.status == "finished":
                         just_switched = None
                         break

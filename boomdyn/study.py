@@ -87,6 +87,12 @@ def cmd_run(args) -> int:
         srun = run_scenario(system, scen, tr, progress=progress,
                             live=live.callback if live else None)
         write_scenario(srun, out, plots=not args.no_plots)
+        if live is not None and sys.stdin.isatty():
+            print("run finished; the viewer stays open: Ctrl-C to close it", file=sys.stderr)
+            try:
+                signal.pause()
+            except KeyboardInterrupt:
+                pass
     finally:
         if live is not None:
             live.close()
