@@ -42,6 +42,15 @@ def _condition_overrides(args, system):
     return flight, rp
 
 
+def _check_override_reachable(system, flight, rp):
+    from dataclasses import replace
+
+    from .system import check_reachable
+
+    cfg = replace(system.config, flight=flight, receiver_position=rp)
+    check_reachable(cfg, system.model.geometry, "<command line>")
+
+
 def _add_condition(p):
     p.add_argument("--altitude-m", type=float, help="pivot altitude [m]")
     p.add_argument("--mach", type=float, help="flight Mach number")
@@ -55,6 +64,7 @@ def cmd_trim(args) -> int:
 
     system = _system(args)
     flight, rp = _condition_overrides(args, system)
+    _check_override_reachable(system, flight, rp)
     res = trim(system, flight, rp)
     d = res.to_dict()
     if args.json:
@@ -74,6 +84,7 @@ def cmd_modes(args) -> int:
 
     system = _system(args)
     flight, rp = _condition_overrides(args, system)
+    _check_override_reachable(system, flight, rp)
     tr = trim(system, flight, rp)
     if not tr.success:
         print(f"boomdyn modes: {tr.message}", file=sys.stderr)
@@ -126,9 +137,16 @@ def cmd_view(args) -> int:
         raise ConfigError(args.result, "<csv>", str(exc)) from None
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2), like every other input error of boomdyn."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message.splitlines()[0]}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="boomdyn", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = _Parser(prog="boomdyn", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("trim", help="trim the coupled system")
     _add_common(p)
     _add_condition(p)
@@ -163,7 +181,7 @@ def main(argv=None) -> int:
     try:
         args = ap.parse_args(argv)
     except SystemExit as exc:
-        return int(exc.code or 0) if exc.code not in (None, 0) else 0
+        return int(exc.code) if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
         return int(args.func(args) or 0)
     except ConfigError as exc:

@@ -31,6 +31,10 @@ except ImportError:  # pragma: no cover
     HAVE_TABLES = False
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+#: smallest step [s]: nothing in the coupled system is faster than microseconds, so a step that
+#: collapses below this is a failure (a singularity), reported at once instead of after ~1e5
+#: ever-shorter steps down to scipy's 10-ulp floor
+MIN_STEP = 1e-10
 
 
 @njit
@@ -150,21 +154,28 @@ class Dop853:
             self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
             return None
         t, y = self.t, self.y
-        min_step = 10 * abs(np.nextafter(t, np.inf) - t)
+        min_step = max(10 * abs(np.nextafter(t, np.inf) - t), MIN_STEP)
         h_abs = max(self.h_abs, min_step)
         rejected = False
         while True:
             if h_abs < min_step:
                 self.status = "failed"
-                return "Required step size is less than spacing between numbers."
+                return (f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s "
+                        f"(a singularity or a discontinuity the solver cannot pass)")
             t_new = min(t + h_abs, self.t_bound)
             h = t_new - t
             h_abs = abs(h)
             y_new, f_new = self._rk_step(t, y, h)
             err = self._error(h, y, y_new)
-            if not math.isfinite(err):  # a stage produced NaN/inf: no step size can fix it
+            if not math.isfinite(err):
+                # a stage produced NaN/inf: shrink the step to localize where, then fail there
+                if h_abs > max(MIN_STEP, 1e-9 * abs(t)):
+                    h_abs *= 0.1
+                    rejected = True
+                    continue
                 self.status = "failed"
-                return f"non-finite right-hand side in the step from t = {t:.9g} s"
+                return (f"non-finite right-hand side at t = {t:.9g} s (within {h_abs:.1e} s "
+                        f"of the last accepted state)")
             if err < 1:
                 factor = MAX_FACTOR if err == 0 else min(MAX_FACTOR,
                                                          SAFETY * err ** (-1 / (self._order + 1)))

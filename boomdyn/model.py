@@ -72,6 +72,33 @@ def _validate_urdf_inertials(text: str, source: str) -> None:
         raise ConfigError(source, "<xml>", f"malformed URDF: {exc}") from None
     if root.tag != "robot":
         raise ConfigError(source, "<xml>", "malformed URDF: root element is not <robot>")
+    for joint in root.findall("joint"):
+        name = joint.get("name", "?")
+        lim = joint.find("limit")
+        if lim is not None and joint.get("type") in ("revolute", "prismatic"):
+            try:
+                lo, hi = float(lim.get("lower", "nan")), float(lim.get("upper", "nan"))
+            except ValueError:
+                raise ConfigError(source, f"joint[{name}].limit", "lower/upper are not numbers") \
+                    from None
+            if not (np.isfinite(lo) and np.isfinite(hi)):
+                raise ConfigError(source, f"joint[{name}].limit", "needs finite lower and upper")
+            if lo >= hi:
+                raise ConfigError(source, f"joint[{name}].limit",
+                                  f"lower {lo:g} must be below upper {hi:g} (wrong order)")
+        for tag, attr in (("origin", "xyz"), ("origin", "rpy"), ("axis", "xyz")):
+            el = joint.find(tag)
+            if el is None or el.get(attr) is None:
+                continue
+            try:
+                vals = [float(x) for x in el.get(attr).split()]
+            except ValueError:
+                vals = []
+            if len(vals) != 3 or not np.all(np.isfinite(vals)):
+                raise ConfigError(source, f"joint[{name}].{tag}.{attr}",
+                                  f"expected 3 finite numbers, got {el.get(attr)!r}")
+            if tag == "axis" and not any(vals):
+                raise ConfigError(source, f"joint[{name}].axis", "zero axis")
     for link in root.findall("link"):
         name = link.get("name", "?")
         inertial = link.find("inertial")

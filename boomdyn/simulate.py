@@ -27,11 +27,30 @@ from scipy.integrate import DOP853, RK45
 from scipy.optimize import brentq
 
 from .integrators import HAVE_TABLES, Dop853, Rk45
-from .kinematics import COORDINATES, I_L, I_PHI, I_THETA, receiver_pose_T, u_from_qdot_many
+from .kinematics import (
+    COORDINATES,
+    I_L,
+    I_PHI,
+    I_THETA,
+    I_THETA_T,
+    receiver_pose_T,
+    u_from_qdot_many,
+)
 from .params import Envelope
 from .plant import Inputs, Plant
 
 EB_MODES = ("switching", "static", "moving")
+#: singularity guards: |theta_t| may not reach 89 deg (nozzle gimbal: the revolute chain's mass
+#: matrix and the paper's sec(theta_t) are singular at 90 deg), theta must stay in (1, 179) deg
+#: (the paper's csc(theta) in Eq. 12). Reaching one ends the run as failed, trajectory kept.
+GUARD_THETA_T = math.radians(89.0)
+GUARD_THETA = math.radians(1.0)
+GUARD_NAMES = ("|theta_t| reached 89 deg: gimbal singularity of the nozzle angles "
+               "(sec theta_t, paper Eq. 12)",
+               "theta reached 1 deg: the paper's generalized speeds are singular "
+               "(csc theta, Eq. 12)",
+               "theta reached 179 deg: the paper's generalized speeds are singular "
+               "(csc theta, Eq. 12)")
 _SOLVERS = {"DOP853": DOP853, "RK45": RK45}
 
 
@@ -263,15 +282,19 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
         return obj
 
     def g_env(y):
-        if envelope is None:
-            return ()
+        """Singularity guards (always; a hit is a failure), then the disconnect envelope."""
         q = y[:6]
-        return (q[I_L] - envelope.l_min, envelope.l_max - q[I_L],
-                q[I_THETA] - envelope.theta_min, envelope.theta_max - q[I_THETA],
-                envelope.phi_max - abs(q[I_PHI]))
+        g = (GUARD_THETA_T - abs(q[I_THETA_T]), q[I_THETA] - GUARD_THETA,
+             (math.pi - GUARD_THETA) - q[I_THETA])
+        if envelope is None:
+            return g
+        return g + (q[I_L] - envelope.l_min, envelope.l_max - q[I_L],
+                    q[I_THETA] - envelope.theta_min, envelope.theta_max - q[I_THETA],
+                    envelope.phi_max - abs(q[I_PHI]))
 
-    env_names = ("l below its minimum", "l above its maximum", "theta below its minimum",
-                 "theta above its maximum", "|phi| above its maximum")
+    env_names = GUARD_NAMES + ("l below its minimum", "l above its maximum",
+                               "theta below its minimum", "theta above its maximum",
+                               "|phi| above its maximum")
 
     def g_switch(mode, y, f12x):
         if opt.eb_mode == "static":
@@ -317,12 +340,15 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     status, message = "completed", f"reached t = {t_final:g} s"
     t = 0.0
     env0 = g_env(y)
-    for g, name in zip(env0, env_names, strict=False):
-        if g < 0:
-            status, message = "disconnect", f"initial state outside the envelope: {name}"
+    for i, (g, name) in enumerate(zip(env0, env_names, strict=False)):
+        if g < 0 and status == "completed":
+            if i < len(GUARD_NAMES):
+                status, message = "failed", f"failed at t = 0 s: initial state: {name}"
+            else:
+                status, message = "disconnect", f"initial state outside the envelope: {name}"
     record_until(0.0, None, include_hi=True)
     if status != "completed":
-        events.append(Event(0.0, "disconnect", message))
+        events.append(Event(0.0, "failure" if status == "failed" else "disconnect", message))
     elif mode[0] == "static" and opt.eb_mode == "switching":
         f0 = plant.evaluate(0.0, y, mode, inputs_at(0.0)).f12x
         if abs(f0) > F0:
@@ -450,9 +476,13 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 record_until(t_e, solver, include_hi=False)
                 t, y = t_e, y_e.copy()
                 if kind == "env":
-                    status, message = "disconnect", f"disconnect at t = {t_e:.6f} s: " \
-                                                    f"{env_names[i]}"
-                    events.append(Event(t_e, "disconnect", env_names[i]))
+                    if i < len(GUARD_NAMES):  # a singularity: the run cannot go on
+                        status, message = "failed", f"failed at t = {t_e:.6f} s: {env_names[i]}"
+                        events.append(Event(t_e, "failure", env_names[i]))
+                    else:
+                        status, message = "disconnect", f"disconnect at t = {t_e:.6f} s: " \
+                                                        f"{env_names[i]}"
+                        events.append(Event(t_e, "disconnect", env_names[i]))
                     add_sample(t_e, y.copy())
                     break
                 prev = mode

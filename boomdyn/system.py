@@ -2,13 +2,64 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import numpy as np
+
+from aero.atmosphere import isa
+
 from .aerosource import AeroSource
 from .coupled import CoupledModel
-from .params import Config, FlightCondition, ReceiverPosition, load_config
+from .errors import ConfigError
+from .kinematics import COORDINATES, I_L, coordinates_from_receiver_pose
+from .params import Config, FlightCondition, ReceiverPosition, load_config, reference_config_path
 from .plant import Plant
+
+DEG = math.pi / 180.0
+
+
+def nominal_coordinates(config: Config, geometry) -> tuple[np.ndarray, float]:
+    """Coordinates that put the receiver CG at the configured place with the receiver level at its
+    free-flight angle of attack (the trim's first guess), and that angle [rad]."""
+    ra = config.receiver_aero
+    atm = isa(config.flight.altitude)
+    qbar = 0.5 * atm.rho * (config.flight.mach * atm.a) ** 2
+    alpha = (geometry.masses[2] * 9.80665 / (qbar * ra.S) - ra.CL0) / ra.CLa
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    R_TR = np.array([[ca, 0.0, sa], [0.0, 1.0, 0.0], [-sa, 0.0, ca]])
+    rp = config.receiver_position
+    target = np.array(geometry.p_TP_T) + np.array([rp.x, rp.y, rp.z])
+    return coordinates_from_receiver_pose(target, R_TR, geometry.p_TP_T, geometry.L_FB,
+                                          geometry.p_NR_R), alpha
+
+
+def reach_problems(q, env) -> list:
+    """Why coordinates q lie outside the coupled-mode envelope (empty if inside)."""
+    out = []
+    if not (env.l_min <= q[I_L] <= env.l_max):
+        out.append(f"needs l = {q[I_L]:.2f} m, outside the coupled-mode limits "
+                   f"{env.l_min:g} ... {env.l_max:g} m")
+    th = q[COORDINATES.index("theta")]
+    if not (env.theta_min <= th <= env.theta_max):
+        out.append(f"needs theta = {th / DEG:.1f} deg, outside {env.theta_min / DEG:g} ... "
+                   f"{env.theta_max / DEG:g} deg")
+    ph = q[COORDINATES.index("phi")]
+    if abs(ph) > env.phi_max:
+        out.append(f"needs |phi| = {abs(ph) / DEG:.1f} deg > {env.phi_max / DEG:g} deg")
+    return out
+
+
+def check_reachable(config: Config, geometry, source: str) -> None:
+    """Raise a one-line ConfigError if the boom cannot reach the configured receiver position."""
+    q, _ = nominal_coordinates(config, geometry)
+    problems = reach_problems(q, config.envelope)
+    if problems:
+        rp = config.receiver_position
+        raise ConfigError(source, "receiver_position",
+                          f"unreachable with the boom at ({rp.x:g}, {rp.y:g}, {rp.z:g}) m: "
+                          + "; ".join(problems))
 
 
 @dataclass
@@ -39,6 +90,8 @@ class System:
         from .model import load_multibody
 
         model = CoupledModel(load_multibody(urdf), cfg.friction)
+        if not isinstance(config, Config):  # a file: its receiver must be reachable
+            check_reachable(cfg, model.geometry, str(config or reference_config_path()))
         src = AeroSource(cfg, model.geometry) if aero else None
         return cls(config=cfg, model=model, aero=src, plant=Plant(model, aero=src,
                                                                   backend=backend))

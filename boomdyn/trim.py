@@ -18,15 +18,9 @@ import numpy as np
 from scipy.optimize import root
 
 from .errors import TrimError
-from .kinematics import (
-    COORDINATES,
-    I_L,
-    R_TB,
-    coordinates_from_receiver_pose,
-    receiver_pose_T,
-)
+from .kinematics import COORDINATES, I_L, R_TB, receiver_pose_T
 from .plant import Inputs
-from .system import System
+from .system import System, nominal_coordinates, reach_problems
 
 DEG = math.pi / 180.0
 FREE = [i for i in range(6) if i != I_L]
@@ -125,11 +119,8 @@ def trim(system: System, flight=None, receiver_position=None, *, raise_on_failur
     ra = cfg.receiver_aero
     qbar = 0.5 * src.rho * src.speed ** 2
     CL = W3 / (qbar * ra.S)
-    alpha0 = (CL - ra.CL0) / ra.CLa
-    R_TR0 = np.array([[math.cos(alpha0), 0, math.sin(alpha0)], [0, 1, 0],
-                      [-math.sin(alpha0), 0, math.cos(alpha0)]])
-    q0 = coordinates_from_receiver_pose(target, R_TR0, g.p_TP_T, g.L_FB, g.p_NR_R)
-    problems = _reach_problems(q0, env)
+    q0, alpha0 = nominal_coordinates(cfg, g)
+    problems = reach_problems(q0, env)
     if problems:
         msg = ("receiver position unreachable with the boom: " + "; ".join(problems)
                + f" (receiver at x = {rp.x:g}, y = {rp.y:g}, z = {rp.z:g} m from the pivot)")
@@ -167,7 +158,7 @@ def trim(system: System, flight=None, receiver_position=None, *, raise_on_failur
     if not np.all(np.isfinite(x)) or r_max > tol:
         why = sol.message.replace("\n", " ")
         problems.append(f"did not converge (largest residual {r_max:.2e}; solver: {why})")
-    problems += _reach_problems(res.q, env)
+    problems += reach_problems(res.q, env)
     lim = [(x[6], cfg.boom_aero.elevator.limit, "boom elevator"),
            (x[7], cfg.boom_aero.rudder.limit, "boom rudder"),
            (x[8], ra.de_limit, "receiver elevator"), (x[9], ra.da_limit, "receiver aileron"),
@@ -187,21 +178,6 @@ def trim(system: System, flight=None, receiver_position=None, *, raise_on_failur
     if raise_on_failure and not res.success:
         raise TrimError(res.message)
     return res
-
-
-def _reach_problems(q, env) -> list:
-    out = []
-    if not (env.l_min <= q[I_L] <= env.l_max):
-        out.append(f"needs l = {q[I_L]:.2f} m, outside the coupled-mode limits "
-                   f"{env.l_min:g} ... {env.l_max:g} m")
-    th = q[COORDINATES.index("theta")]
-    if not (env.theta_min <= th <= env.theta_max):
-        out.append(f"needs theta = {th / DEG:.1f} deg, outside {env.theta_min / DEG:g} ... "
-                   f"{env.theta_max / DEG:g} deg")
-    ph = q[COORDINATES.index("phi")]
-    if abs(ph) > env.phi_max:
-        out.append(f"needs |phi| = {abs(ph) / DEG:.1f} deg > {env.phi_max / DEG:g} deg")
-    return out
 
 
 __all__ = ["TrimResult", "trim", "R_TB"]

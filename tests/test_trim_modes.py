@@ -81,7 +81,9 @@ def test_trim_unreachable_fails_clearly(system):
     assert "unreachable" in r.message and "l =" in r.message
     out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "trim", "--receiver-x-m", "-40"],
                          capture_output=True, text=True)
-    assert out.returncode == 1 and "unreachable" in out.stderr
+    # an input error (issue 8): one line naming the key, exit status 2
+    assert out.returncode == 2 and "unreachable" in out.stderr
+    assert "receiver_position" in out.stderr and out.stderr.count("\n") == 1
 
 
 def test_free_receiver_bare_airframe_modes(system):
