@@ -107,11 +107,21 @@ def fig6(srun) -> Finding:
     runs = [run.result for run in srun.runs]
     T = min(r.t[-1] for r in runs)
     a, b = spread(runs, 0.0, 0.5), spread(runs, T - 5.0, T)
+    why = ""
+    if not a < b:
+        fx0 = [float(r.nozzle_load_B[1, 0]) for r in runs]
+        why = (" Not in our model: a horizontal velocity has a component along the boom "
+               f"(cos theta = {math.cos(runs[0].q[0, 1]):.2f}), so the telescope slides at once, "
+               "inward for a forward and outward for an aft velocity; Coulomb friction (paper "
+               "Eq. 14) and the EB's own weight then set fx at once to very different values "
+               f"(fx at t = {runs[0].t[1]:.2f} s: " + ", ".join(f"{x:.0f}" for x in fx0)
+               + " N), and through the receptacle's offset from the receiver's CG fz follows. "
+               "The lateral cases (fig6b), with no axial component, show the paper's finding.")
     return Finding(f"{srun.scenario.name}.spread",
                    "velocity cases: loads nearly coincide at first, drift apart as the "
                    "positions drift apart",
                    f"spread of the load vectors: {a:.0f} N over the first 0.5 s, {b:.0f} N over "
-                   f"the last 5 s (to t = {T:.1f} s)", a < b)
+                   f"the last 5 s (to t = {T:.1f} s).{why}", a < b)
 
 
 def position_vs_velocity(s5a, s5b, s6a, s6b) -> Finding:

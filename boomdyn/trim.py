@@ -147,7 +147,16 @@ def trim(system: System, flight=None, receiver_position=None, *, raise_on_failur
         return np.r_[out.qdd[FREE], out.nozzle_load_B / W3, p - target, bank]
 
     sol = root(residual, x0, method="hybr", options=dict(xtol=1e-14, maxfev=4000))
-    x = sol.x
+    x = sol.x.copy()
+    # a symmetric request has a symmetric trim: the solver leaves its lateral unknowns (phi,
+    # psi_t, phi_t, boom rudder, receiver aileron and rudder) at ~1e-29, not 0; exact zeros keep
+    # symmetric runs exactly symmetric (roundoff would otherwise seed the lateral modes)
+    LAT = [0, 3, 5, 7, 9, 10]
+    if rp.y == 0.0 and np.max(np.abs(x[LAT])) < 1e-12:
+        x_sym = x.copy()
+        x_sym[LAT] = 0.0
+        if np.max(np.abs(residual(x_sym))) <= np.max(np.abs(residual(x))) * 10 + 1e-14:
+            x = x_sym
     out, p, R_TR, alpha, inp = evaluate(x)
     res = TrimResult(q=x[:6].copy(), inputs=inp, alpha=alpha, nozzle_load_B=out.nozzle_load_B,
                      f12x=out.f12x, max_abs_acceleration=float(np.max(np.abs(out.qdd))),

@@ -73,6 +73,17 @@ def test_fig7_alas(study):
     _holds(findings.fig7(study["fig7"]))
 
 
+def test_symmetric_cases_stay_symmetric_with_aero(study):
+    """Vertical and fore-aft disturbances of the symmetric trim, aerodynamics on: phi, psi_t,
+    phi_t and fy stay zero (to 1e-10)."""
+    for name in ("fig4", "fig5b", "fig6a"):
+        for run in study[name].runs:
+            r = run.result
+            assert np.max(np.abs(r.q[:, [0, 3, 5]])) <= 1e-10, (name, run.case.name)
+            assert np.max(np.abs(r.nozzle_load_B[:, 1])) <= 1e-10 * max(
+                1.0, np.max(np.abs(r.nozzle_load_B))), (name, run.case.name)
+
+
 def test_lateral_cases_end_cleanly(study):
     """Lateral divergence (a finding): runs end completed or in a clean phi disconnect."""
     for name in ("fig5a", "fig6b"):
