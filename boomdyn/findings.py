@@ -125,18 +125,25 @@ def fig6(srun) -> Finding:
 
 
 def position_vs_velocity(s5a, s5b, s6a, s6b) -> Finding:
-    def peak(sr, n):
-        return float(np.nanmax(np.linalg.norm(sr.result(n).nozzle_load_B, axis=1)))
+    """The paper's figure sets compared on the radial nozzle loads (fy, fz: what ALAS nulls):
+    displacement cases (Fig. 5) against velocity cases (Fig. 6)."""
+    def radial(sr):
+        return {run.case.name: float(np.nanmax(np.linalg.norm(run.result.nozzle_load_B[:, 1:],
+                                                              axis=1))) for run in sr.runs}
 
-    pos = max(peak(s5a, "lateral_0.1"), peak(s5b, "up_0.3"), peak(s5b, "down_0.3"))
-    pos01 = peak(s5a, "lateral_0.1")
-    vel = max(peak(s6a, "forward_0.1"), peak(s6a, "forward_-0.1"), peak(s6b, "lateral_0.1"))
+    pos = {**radial(s5a), **{f"{k}": v for k, v in radial(s5b).items()}}
+    vel = {**{f"fwd {k}": v for k, v in radial(s6a).items()},
+           **{f"lat {k}": v for k, v in radial(s6b).items()}}
+    kp, kv = max(pos, key=pos.get), max(vel, key=vel.get)
+    fx_vel = max(float(np.nanmax(np.abs(run.result.nozzle_load_B[:, 0]))) for run in s6a.runs)
     return Finding("position_vs_velocity",
                    "position disturbance matters more than velocity disturbance",
-                   f"peak |f| of the smallest disturbances: displacement 0.1 m lateral "
-                   f"{pos01:.0f} N (0.3 m vertical: {pos:.0f} N); velocity 0.1 m/s: "
-                   f"{vel:.0f} N. A velocity disturbance acts through the position it creates.",
-                   pos > vel)
+                   f"largest radial load (fy, fz) of the displacement cases {pos[kp]:.0f} N "
+                   f"({kp}), of the velocity cases {vel[kv]:.0f} N ({kv}); per case: "
+                   + ", ".join(f"{k} {v:.0f}" for k, v in pos.items()) + " N vs "
+                   + ", ".join(f"{k} {v:.0f}" for k, v in vel.items()) + " N. The axial fx of "
+                   f"the forward velocity cases reaches {fx_vel:.0f} N at once: the telescope "
+                   "slides against F0 (see fig6a).", pos[kp] > vel[kv])
 
 
 def fig7(srun) -> list:

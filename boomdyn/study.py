@@ -115,8 +115,12 @@ def report(sruns: dict, findings: list, out: Path) -> str:
           f"| receiver thrust [N] | - | {tr['receiver_thrust_N']:.0f} |",
           f"| F12x [N] (EB static, F0 = 1400 N) | - | {tr['f12x_N']:.0f} |", "",
           "## Findings", "", "| check | the paper | boomdyn | holds |", "|---|---|---|---|"]
+    def cell(text):
+        return text.replace("|", "\\|")
+
     for f in findings:
-        L.append(f"| {f.key} | {f.paper} | {f.ours} | {'yes' if f.holds else '**no**'} |")
+        L.append(f"| {f.key} | {cell(f.paper)} | {cell(f.ours)} | "
+                 f"{'yes' if f.holds else '**no**'} |")
     L += ["", "The coupled system with an uncontrolled receiver is not fully stable: a slow "
           "lateral divergence (about +0.09 +- 0.50j 1/s, doubling in 7.5 s) makes the larger "
           "lateral cases reach the |phi| = 15 deg disconnect limit before 20 s. This is the "
@@ -133,7 +137,7 @@ def report(sruns: dict, findings: list, out: Path) -> str:
 
             pk = np.nanmax(np.abs(r.nozzle_load_B), axis=0)
             L.append(f"| {run.case.name} | {r.status} | {len(r.switches())} | {pk[0]:.0f} | "
-                     f"{pk[1]:.0f} | {pk[2]:.0f} | {r.message} |")
+                     f"{pk[1]:.0f} | {pk[2]:.0f} | {cell(r.message)} |")
         L.append("")
     return "\n".join(L) + "\n"
 
