@@ -130,7 +130,7 @@ class Dop853:
         self.f = np.array(f0, float) if f0 is not None else self.fun(self.t, self.y)
         if first_step is None:
             self.h_abs = _select_initial_step(self.fun, self.t, self.y, t_bound, np.inf, self.f,
-                                              1.0, 7, self.rtol, self.atol)
+                                              1.0, self._order, self.rtol, self.atol)
         else:
             self.h_abs = float(first_step)
         self.h_previous = None
@@ -249,18 +249,6 @@ class Rk45(Dop853):
         self._ys = np.empty(n)
         self._order = 4  # error estimator order
         self.restart(t0, y0, t_bound, first_step, f0)
-
-    def restart(self, t0, y0, t_bound, first_step=None, f0=None):
-        self.t, self.y, self.t_bound, self.t_old = float(t0), np.array(y0, float), t_bound, None
-        self.y_old = None
-        self.f = np.array(f0, float) if f0 is not None else self.fun(self.t, self.y)
-        if first_step is None:
-            self.h_abs = _select_initial_step(self.fun, self.t, self.y, t_bound, np.inf, self.f,
-                                              1.0, 4, self.rtol, self.atol)
-        else:
-            self.h_abs = float(first_step)
-        self.h_previous = None
-        self.status = "finished" if self.t >= t_bound else "running"
 
     def _error(self, h, y, y_new):
         return _rms_error_norm(self.K, self.E, h, y, y_new, self.rtol, self.atol)
