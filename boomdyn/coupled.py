@@ -132,7 +132,6 @@ class CoupledModel:
         self.ip_q = self.inv_perm.copy()  # y[ip_q]: pinocchio-order q from a state y = [q, v]
         self.ip_v = self.inv_perm + 6
         self.il = int(mb.perm[I_L])  # pinocchio index of l
-        self.free = np.array([i for i in range(6) if i != self.il])
         self.j_fb, self.j_eb, self.j_r = (mb.body_joint[b] for b in BODIES)
         self._fext = pin.StdVec_Force()
         for _ in range(self.model.njoints):

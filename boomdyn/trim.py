@@ -18,7 +18,7 @@ import numpy as np
 from scipy.optimize import root
 
 from .errors import TrimError
-from .kinematics import COORDINATES, I_L, R_TB, receiver_pose_T
+from .kinematics import COORDINATES, I_L, receiver_pose_T
 from .plant import Inputs
 from .system import System, nominal_coordinates, reach_problems
 
@@ -189,4 +189,4 @@ def trim(system: System, flight=None, receiver_position=None, *, raise_on_failur
     return res
 
 
-__all__ = ["TrimResult", "trim", "R_TB"]
+__all__ = ["TrimResult", "trim"]
