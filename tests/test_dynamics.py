@@ -141,3 +141,14 @@ def test_gravity_only_hanging_load(model):
     x_B = kin[0]["R"][:, 0]
     a_axial = m2 * kin[1]["a"] @ x_B + m3 * kin[2]["a"] @ x_B
     assert rec_axial == pytest.approx(a_axial + (m2 + m3) * G0 * np.sin(q[1]), rel=1e-10)
+
+
+def test_packaged_urdf_is_the_model_file():
+    """One source of truth: the packaged URDF is models/boom_receiver.urdf (a link in the
+    source tree, a copy in the wheel)."""
+    from pathlib import Path
+
+    from boomdyn.model import default_urdf_path
+
+    src = Path(__file__).resolve().parents[1] / "models" / "boom_receiver.urdf"
+    assert default_urdf_path().read_bytes() == src.read_bytes()
