@@ -98,46 +98,44 @@ class Plant:
         applied = self.applied(t, kin, inputs) if self.applied is not None else None
         return k.solve_T(q, v, mode, applied)
 
+    def _load(self, t, y, mode, inputs):
+        """Put the state into Pinocchio (Pinocchio order, v_l = 0 when static), run forward
+        kinematics and fill the applied wrenches; returns the reused (qp, vp) buffers."""
+        m = self.model
+        qp, vp = self._qp, self._vp
+        _split(y, m.ip_q, qp, vp, m.il, mode[0] == "static")
+        if self.aero is not None:
+            pin.forwardKinematics(m.model, m.data, qp, vp)
+            self.aero.fill_fext(m, qp[m.il], vp[m.il], inputs)
+        else:
+            kin = m._kinematics(qp, vp)
+            m._set_fext_T(self.applied(t, kin, inputs) if self.applied is not None else None)
+        return qp, vp
+
     def evaluate(self, t: float, y: np.ndarray, mode, inputs: Inputs) -> DynamicsOutput:
         """Dynamics at ``(t, y)``: accelerations and loads (public order)."""
         self.calls += 1
         if self.backend == "kane":
             return self._evaluate_kane(t, y, mode, inputs)
         m = self.model
-        qp, vp = y[m.ip_q], y[m.ip_v]
-        eb_state, direction = mode
-        if eb_state == "static":
-            vp[m.il] = 0.0
-        if self.aero is not None:
-            pin.forwardKinematics(m.model, m.data, qp, vp)
-            self.aero.fill_fext(m, float(qp[m.il]), float(vp[m.il]), inputs)
-        else:
-            kin = m._kinematics(qp, vp)
-            m._set_fext_T(self.applied(t, kin, inputs) if self.applied is not None else None)
-        a = m._solve(qp, vp, eb_state, direction)
+        qp, vp = self._load(t, y, mode, inputs)
+        a = m._solve(qp, vp, mode[0], mode[1])
         nl, f12 = m._loads()
         return DynamicsOutput(qdd=m.from_pin(a), nozzle_load_B=nl, f12_B=f12, f12x=float(f12[0]),
-                              eb_state=eb_state)
+                              eb_state=mode[0])
 
     def rhs(self, t, y, mode, inputs, dy):
         """Integrator hot path: fills ``dy`` (12,) and returns F12x [N] (the holding force if
         static, the friction if moving). No nozzle loads: they are computed where needed."""
-        self.calls += 1
-        if self.backend == "kane" or self.aero is None:
-            self.calls -= 1
-            d, out = self.derivative(t, y, mode, inputs)
+        if self.backend == "kane":
+            d, out = self.derivative(t, y, mode, inputs)  # counts the call
             dy[:] = d
             return out.f12x
+        self.calls += 1
         m = self.model
-        qp, vp = self._qp, self._vp
-        eb_state, direction = mode
-        il = m.il
-        static = eb_state == "static"
-        _split(y, m.ip_q, qp, vp, il, static)
-        pin.forwardKinematics(m.model, m.data, qp, vp)
-        self.aero.fill_fext(m, qp[il], vp[il], inputs)
-        a, tau_l = m._accelerations(qp, vp, eb_state, direction)
-        _assemble_dy(y, a, m.perm, static, dy)
+        qp, vp = self._load(t, y, mode, inputs)
+        a, tau_l = m._accelerations(qp, vp, mode[0], mode[1])
+        _assemble_dy(y, a, m.perm, mode[0] == "static", dy)
         return -tau_l  # F12x = -Q_l (force on the EB along x_B; the joint axis is -x_B)
 
     def derivative(self, t, y, mode, inputs):

@@ -273,7 +273,7 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
         if holds is None:
             return inputs
         obj = Inputs(receiver=inputs.receiver) if fresh else held
-        he, hr = holds
+        he, hr = holds  # SurfaceHold.value, inlined: this runs at every right-hand side
         de = he.d_k + he.r_k * (t - he.t_k)
         dr = hr.d_k + hr.r_k * (t - hr.t_k)
         le, lr = he.limit, hr.limit
