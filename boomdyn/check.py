@@ -34,9 +34,10 @@ def _rel(a, b):
     return float(np.max(np.abs(a - b)) / scale)
 
 
-def compare(n_states: int = 200, seed: int = 20170201, config=None) -> dict:
-    """Worst relative disagreement per (quantity, EB state, aero) over ``n_states`` states each."""
-    sys_on = System.build(config)
+def compare(n_states: int = 200, seed: int = 20170201, config=None, urdf=None) -> dict:
+    """Worst relative disagreement per (quantity, EB state, aero) over ``n_states`` states each,
+    for the system of ``config`` (parameter TOML) and ``urdf`` (None: the packaged files)."""
+    sys_on = System.build(config, urdf=urdf)
     from .trim import trim
 
     tr = trim(sys_on)
@@ -75,7 +76,7 @@ def register_check(sub, add_common):
 
 
 def cmd_check(args) -> int:
-    worst = compare(args.states, args.seed, args.config)
+    worst = compare(args.states, args.seed, args.config, args.urdf)
     bad = False
     for (name, eb, aero), w in worst.items():
         flag = "ok  " if w <= args.tol else "FAIL"

@@ -130,7 +130,12 @@ def _derive(moving: bool):
         q.append(l)
         u.append(u6)
         kd.append(l.diff() - u6)
-        loads += [(Ec, ud["F12"] * B.x), (Ac, -ud["F12"] * B.x)]
+        # the telescope's axial force (friction, paper Eq. 14) acts on EB and, reversed, on FB
+        # along one line, the boom axis: both at the nozzle (N on EB, Nf on FB), so the pair
+        # has no moment even when a mass centre lies off the axis
+        Nf = Pp.locatenew("Nf", -(pd["LFB"] + l) * B.x)
+        Nf.v2pt_theory(Pp, T, B)
+        loads += [(N, ud["F12"] * B.x), (Nf, -ud["F12"] * B.x)]
     km = KanesMethod(T, q_ind=q, u_ind=u, kd_eqs=kd)
     km.kanes_equations([b1, b2, b3], loads)
     Mm = km.mass_matrix

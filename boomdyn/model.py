@@ -9,6 +9,10 @@ map.
 
 from __future__ import annotations
 
+import math
+import os
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from importlib import resources
@@ -41,6 +45,7 @@ class Geometry:
     masses: tuple  #: (m1, m2, m3) [kg]
     inertias: tuple  #: (J1 in S_B, J2 in S_B, J3 in S_R) about each centre of mass [kg m^2]
     l_travel: tuple  #: (min, max) mechanical travel of the telescope [m]
+    joint_limits: dict  #: coordinate name -> (lower, upper) URDF joint limits [rad or m]
 
 
 @dataclass(frozen=True)
@@ -64,8 +69,59 @@ class MultibodyModel:
     source: str
 
 
-def _validate_urdf_inertials(text: str, source: str) -> None:
-    """Reject non-physical inertials before Pinocchio sees them (Pinocchio does not check)."""
+# (tag: {attribute: (count, rule, required)}) for every numeric attribute a URDF may carry
+_URDF_NUMBERS = {
+    "origin": {"xyz": (3, "finite", False), "rpy": (3, "finite", False)},
+    "axis": {"xyz": (3, "nonzero", True)},
+    "limit": {"lower": (1, "finite", False), "upper": (1, "finite", False),
+              "effort": (1, "nonnegative", False), "velocity": (1, "nonnegative", False)},
+    "mass": {"value": (1, "positive", True)},
+    "inertia": {k: (1, "finite", True) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+    "cylinder": {"radius": (1, "positive", True), "length": (1, "positive", True)},
+    "sphere": {"radius": (1, "positive", True)},
+    "box": {"size": (3, "positive", True)},
+    "color": {"rgba": (4, "unit", True)},
+}
+_RULES = {
+    "finite": (lambda v: True, "finite numbers"),
+    "nonzero": (lambda v: any(x != 0.0 for x in v), "finite numbers, not all zero"),
+    "nonnegative": (lambda v: all(x >= 0.0 for x in v), "finite numbers >= 0"),
+    "positive": (lambda v: all(x > 0.0 for x in v), "finite numbers > 0"),
+    "unit": (lambda v: all(0.0 <= x <= 1.0 for x in v), "numbers in [0, 1]"),
+}
+
+
+def _check_numbers(el, path: str, source: str) -> None:
+    """Check the numeric attributes of ``el`` and its descendants (``path`` names ``el``)."""
+    for attr, (n, rule, required) in _URDF_NUMBERS.get(el.tag, {}).items():
+        raw = el.get(attr)
+        key = f"{path}.{attr}"
+        if raw is None:
+            if required:
+                raise ConfigError(source, key, "missing")
+            continue
+        try:
+            vals = [float(x) for x in raw.split()]
+        except ValueError:
+            vals = None
+        ok, what = _RULES[rule]
+        if vals is None or len(vals) != n or not all(math.isfinite(x) for x in vals) \
+                or not ok(vals):
+            count = "1 number" if n == 1 else f"{n} numbers"
+            raise ConfigError(source, key, f"expected {count} ({what}), got {raw!r}")
+    seen: dict = {}
+    for child in el:
+        if not isinstance(child.tag, str):
+            continue  # comments
+        k = seen[child.tag] = seen.get(child.tag, -1) + 1
+        _check_numbers(child, f"{path}.{child.tag}" + (f"[{k}]" if child.tag == "visual"
+                                                       or child.tag == "collision" else ""),
+                       source)
+
+
+def _validate_urdf_xml(text: str, source: str) -> None:
+    """Reject malformed or non-physical URDF content before Pinocchio sees it (Pinocchio checks
+    little, and its parser reports problems on stderr, several lines each)."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
@@ -131,6 +187,107 @@ def _validate_urdf_inertials(text: str, source: str) -> None:
         if a + b < c * (1 - 1e-9):
             raise ConfigError(source, f"link[{name}].inertia",
                               "violates the triangle inequality of principal moments")
+    for el in root:
+        if el.tag in ("link", "joint", "material"):
+            _check_numbers(el, f"{el.tag}[{el.get('name', '?')}]", source)
+    types = {j.get("name"): j.get("type") for j in root.findall("joint")}
+    for name in COORDINATES:
+        want = "prismatic" if name == "l" else "revolute"
+        if name in types and types[name] != want:
+            raise ConfigError(source, f"joint[{name}]", f"type {types[name]!r}, must be {want!r}"
+                                                        f" (it carries the coordinate {name})")
+    for joint in root.findall("joint"):
+        name = joint.get("name", "?")
+        if joint.find("mimic") is not None:
+            raise ConfigError(source, f"joint[{name}].mimic", "mimic joints are not supported: "
+                                                              "each coordinate is free")
+        dyn = joint.find("dynamics")
+        if dyn is not None:
+            for attr in ("damping", "friction"):
+                raw = dyn.get(attr, "0")
+                try:
+                    val = float(raw)
+                except ValueError:
+                    val = math.nan
+                if val != 0.0:
+                    raise ConfigError(source, f"joint[{name}].dynamics.{attr}",
+                                      f"got {raw!r}; joint damping and friction are not part of "
+                                      "the model (the telescope friction of paper Eq. 14 is "
+                                      "[friction] in the parameter file)")
+
+
+def _build_quietly(text: str):
+    """``pin.buildModelFromXML`` with the URDF parser's stderr messages captured (file descriptor
+    2), so that a bad file gives one line. Returns (model or None, captured text, exception)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            model, exc = pin.buildModelFromXML(text), None
+        except Exception as e:  # pinocchio raises ValueError/RuntimeError with long texts
+            model, exc = None, e
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        tmp.seek(0)
+        chatter = tmp.read().decode("utf-8", "replace")
+    return model, chatter, exc
+
+
+#: the paper's tree (section 1.2, conventions.md): joint -> (parent joint, motion axis in the
+#: joint frame as (linear, angular), may its origin be translated)
+_TREE = {
+    "phi": ("universe", (0, 0, 0, 1, 0, 0), True),
+    "theta": ("phi", (0, 0, 0, 0, 1, 0), False),
+    "l": ("theta", (-1, 0, 0, 0, 0, 0), True),
+    "phi_t": ("l", (0, 0, 0, -1, 0, 0), False),
+    "theta_t": ("phi_t", (0, 0, 0, 0, -1, 0), False),
+    "psi_t": ("theta_t", (0, 0, 0, 0, 0, -1), False),
+}
+_BODY_ON = {"fixed_boom": "theta", "extension_boom": "l", "receiver": "psi_t"}
+_MASSLESS = ("phi", "phi_t", "theta_t")  # gimbal links (paper assumption 4: ideal joints)
+
+
+def _check_structure(model: pin.Model, body_joint: dict, source: str) -> None:
+    """The URDF must be the paper's system: the analytic kinematics, the Kane model and the
+    aerodynamics read the same geometry and assume this tree, these axes and aligned frames."""
+    data = model.createData()
+    q0 = pin.neutral(model)
+    pin.computeJointJacobians(model, data, q0)
+    for name, (parent, axis, may_translate) in _TREE.items():
+        j = model.getJointId(name)
+        if model.names[model.parents[j]] != parent:
+            raise ConfigError(source, f"joint[{name}]", f"parent must be joint {parent!r}, is "
+                                                        f"{model.names[model.parents[j]]!r}")
+        S = pin.getJointJacobian(model, data, j, pin.LOCAL)[:, model.joints[j].idx_v]
+        if not np.allclose(S, axis, atol=1e-12):
+            want = ("prismatic along " if name == "l" else "revolute about ") + \
+                str(tuple(int(a) for a in (axis[:3] if name == "l" else axis[3:])))
+            raise ConfigError(source, f"joint[{name}]", f"must be {want} in its frame "
+                                                        "(conventions.md)")
+        pl = model.jointPlacements[j]
+        if not np.allclose(pl.rotation, np.eye(3), atol=1e-12):
+            raise ConfigError(source, f"joint[{name}].origin.rpy",
+                              "must be 0 0 0: the joint value is the paper's coordinate only "
+                              "with aligned frames")
+        if not may_translate and np.any(np.abs(pl.translation) > 1e-12):
+            raise ConfigError(source, f"joint[{name}].origin.xyz",
+                              "must be 0 0 0 (the axes of an ideal universal or spherical joint "
+                              "meet in one point)")
+    for body, jname in _BODY_ON.items():
+        fr = model.frames[model.getFrameId(body)]
+        if model.names[body_joint[body]] != jname:
+            raise ConfigError(source, f"link[{body}]", f"must be the child of joint {jname!r}")
+        if not fr.placement.isIdentity(1e-12):
+            raise ConfigError(source, f"link[{body}]", f"its frame must be joint {jname!r}'s "
+                                                       "frame (no offset or rotation)")
+    for jname in _MASSLESS:
+        m = model.inertias[model.getJointId(jname)].mass
+        if m > 1e-6:
+            raise ConfigError(source, f"joint[{jname}]", f"its child link carries {m:g} kg; the "
+                                                         "gimbal links must be massless (ideal "
+                                                         "joints, paper assumption 4)")
 
 
 def load_multibody(path: str | Path | None = None) -> MultibodyModel:
@@ -141,12 +298,11 @@ def load_multibody(path: str | Path | None = None) -> MultibodyModel:
         text = p.read_text()
     except OSError as exc:
         raise ConfigError(source, "<file>", f"cannot read URDF: {exc.strerror}") from None
-    _validate_urdf_inertials(text, source)
-    try:
-        model = pin.buildModelFromXML(text)
-    except Exception as exc:  # pinocchio raises ValueError/RuntimeError with long texts
-        raise ConfigError(source, "<urdf>", f"Pinocchio cannot parse it: "
-                                            f"{str(exc).splitlines()[0]}") from None
+    _validate_urdf_xml(text, source)
+    model, chatter, exc = _build_quietly(text)
+    if model is None:
+        detail = (chatter.strip().splitlines() or str(exc).splitlines() or ["?"])[0].strip()
+        raise ConfigError(source, "<urdf>", f"Pinocchio cannot parse it: {detail}")
     names = list(model.names)
     for n in COORDINATES:
         if n not in names:
@@ -169,10 +325,8 @@ def load_multibody(path: str | Path | None = None) -> MultibodyModel:
     for body, j in body_joint.items():
         if model.inertias[j].mass <= 0.0:
             raise ConfigError(source, f"link[{body}]", "has no mass")
+    _check_structure(model, body_joint, source)
     pl = model.jointPlacements[jl]
-    axis = model.joints[jl].extract().shortname()
-    if "Prismatic" not in axis:
-        raise ConfigError(source, "joint[l]", "must be prismatic")
     # the nozzle at l = 0 relative to the pivot, along -x_B
     L_FB = float(-pl.translation[0])
     if L_FB <= 0.0 or abs(pl.translation[1]) > 1e-12 or abs(pl.translation[2]) > 1e-12:
@@ -187,6 +341,9 @@ def load_multibody(path: str | Path | None = None) -> MultibodyModel:
         inertias=tuple(np.array(model.inertias[body_joint[b]].inertia) for b in BODIES),
         l_travel=(float(model.lowerPositionLimit[model.joints[jl].idx_q]),
                   float(model.upperPositionLimit[model.joints[jl].idx_q])),
+        joint_limits={n: (float(model.lowerPositionLimit[model.joints[model.getJointId(n)].idx_q]),
+                          float(model.upperPositionLimit[model.joints[model.getJointId(n)].idx_q]))
+                      for n in COORDINATES},
     )
     return MultibodyModel(model=model, perm=perm, body_joint=body_joint, geometry=geom,
                           source=source)

@@ -62,6 +62,34 @@ def check_reachable(config: Config, geometry, source: str) -> None:
                           + "; ".join(problems))
 
 
+def check_against_model(config: Config, geometry, source: str, urdf_source: str) -> None:
+    """The parameter file must fit the URDF it is used with: the disconnect envelope inside the
+    joints' mechanical limits, the boom surfaces on the fixed boom."""
+    env, lim = config.envelope, geometry.joint_limits
+    checks = (
+        ("envelope.l_min_m", env.l_min, "l", "m", 1.0),
+        ("envelope.l_max_m", env.l_max, "l", "m", 1.0),
+        ("envelope.theta_min_deg", env.theta_min, "theta", "deg", DEG),
+        ("envelope.theta_max_deg", env.theta_max, "theta", "deg", DEG),
+        ("envelope.phi_max_deg", env.phi_max, "phi", "deg", DEG),
+        ("envelope.phi_max_deg", -env.phi_max, "phi", "deg", DEG),
+    )
+    for key, value, joint, unit, scale in checks:
+        lo, hi = lim[joint]
+        if not lo <= value <= hi:
+            shown = f"{value / scale:g}" if joint != "phi" else f"-{env.phi_max / scale:g} ... " \
+                f"{env.phi_max / scale:g}"
+            raise ConfigError(source, key, f"{shown} {unit} lies outside joint "
+                                           f"{joint}'s limits {lo / scale:g} ... {hi / scale:g} "
+                                           f"{unit} in {urdf_source}")
+    for name in ("elevator", "rudder"):
+        arm = getattr(config.boom_aero, name).arm
+        if arm > geometry.L_FB:
+            raise ConfigError(source, f"boom_aero.{name}.arm_m",
+                              f"{arm:g} m lies beyond the fixed boom's aft end at "
+                              f"{geometry.L_FB:g} m (URDF joint l origin, {urdf_source})")
+
+
 @dataclass
 class System:
     """Everything a run needs, built once.
@@ -89,9 +117,12 @@ class System:
         cfg = config if isinstance(config, Config) else load_config(config)
         from .model import load_multibody
 
-        model = CoupledModel(load_multibody(urdf), cfg.friction)
-        if not isinstance(config, Config):  # a file: its receiver must be reachable
-            check_reachable(cfg, model.geometry, str(config or reference_config_path()))
+        mb = load_multibody(urdf)
+        model = CoupledModel(mb, cfg.friction)
+        if not isinstance(config, Config):  # a file: it must fit the URDF, the receiver reachable
+            source = str(config or reference_config_path())
+            check_against_model(cfg, model.geometry, source, mb.source)
+            check_reachable(cfg, model.geometry, source)
         src = AeroSource(cfg, model.geometry) if aero else None
         return cls(config=cfg, model=model, aero=src, plant=Plant(model, aero=src,
                                                                   backend=backend))

@@ -80,9 +80,42 @@ BAD = [
     ("urdf_limits_order", "urdf", _sub(REF_URDF, '<limit lower="0.0" upper="6.0"',
                                        '<limit lower="6.0" upper="0.0"'), "joint[l].limit"),
     ("urdf_continuous", "urdf", _sub(REF_URDF, '<joint name="phi" type="revolute">',
-                                     '<joint name="phi" type="continuous">'), "<joints>"),
+                                     '<joint name="phi" type="continuous">'), "joint[phi]"),
     ("urdf_bad_origin", "urdf", _sub(REF_URDF, 'xyz="-11.46 0 0"', 'xyz="-11.46 0"'),
      "joint[l].origin.xyz"),
+    # the URDF must be the paper's tree (the analytic kinematics, Kane model and aerodynamics
+    # assume it): a flipped axis, a rotated or offset gimbal, a mass on a gimbal link
+    ("urdf_flipped_axis", "urdf", _sub(REF_URDF, '<axis xyz="0 1 0"/>', '<axis xyz="0 -1 0"/>'),
+     "joint[theta]"),
+    ("urdf_rotated_joint", "urdf", _sub(REF_URDF, '<origin xyz="-11.46 0 0" rpy="0 0 0"/>',
+                                        '<origin xyz="-11.46 0 0" rpy="0 0.1 0"/>'),
+     "joint[l].origin.rpy"),
+    ("urdf_offset_gimbal", "urdf", _sub(REF_URDF, '<child link="nozzle_pitch"/>\n'
+                                                  '    <origin xyz="0 0 0"',
+                                        '<child link="nozzle_pitch"/>\n'
+                                        '    <origin xyz="0 0 0.3"'), "joint[theta_t].origin.xyz"),
+    ("urdf_massive_gimbal", "urdf", _sub(REF_URDF, '<link name="pivot_roll"/>',
+                                         '<link name="pivot_roll"><inertial><mass value="50"/>'
+                                         '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" '
+                                         'izz="1"/></inertial></link>'), "joint[phi]"),
+    ("urdf_fixed_telescope", "urdf", _sub(REF_URDF, '<joint name="l" type="prismatic">',
+                                          '<joint name="l" type="fixed">'), "joint[l]"),
+    ("urdf_joint_damping", "urdf", _sub(REF_URDF, '<limit lower="0.0" upper="6.0"',
+                                        '<dynamics damping="50"/><limit lower="0.0" upper="6.0"'),
+     "joint[l].dynamics.damping"),
+    ("urdf_nan_effort", "urdf", _sub(REF_URDF, 'effort="1e9" velocity="10"',
+                                     'effort="nan" velocity="10"'), "joint[l].limit.effort"),
+    ("urdf_nan_visual", "urdf", _sub(REF_URDF, '<cylinder radius="0.12" length="6.0"/>',
+                                     '<cylinder radius="nan" length="6.0"/>'),
+     "link[extension_boom].visual[0].geometry.cylinder.radius"),
+    ("urdf_negative_box", "urdf", _sub(REF_URDF, '<box size="0.80 2.75 0.06"/>',
+                                       '<box size="0.80 -2.75 0.06"/>'),
+     "link[fixed_boom].visual[1].geometry.box.size"),
+    ("urdf_nan_inertial_origin", "urdf", _sub(REF_URDF, '<origin xyz="-4.73 0 1.0" rpy="0 0 0"/>',
+                                              '<origin xyz="-4.73 nan 1.0" rpy="0 0 0"/>'),
+     "link[receiver].inertial.origin.xyz"),
+    ("urdf_travel_below_envelope", "urdf", _sub(REF_URDF, 'lower="0.0" upper="6.0"',
+                                                'lower="0.0" upper="5.0"'), "envelope.l_max_m"),
     ("scen_unknown_key", "scenario", GOOD_SCEN + "colour = 2\n", "cases[0].colour"),
     ("scen_negative_horizon", "scenario", _sub(GOOD_SCEN, "horizon_s = 0.5", "horizon_s = -1"),
      "horizon_s"),
@@ -110,6 +143,35 @@ def test_malformed_input_rejected_at_load(tmp_path, name, kind, text, key):
     assert key in lines[0] and str(f) in lines[0], lines[0]
     assert not out.exists()
     assert not list(tmp_path.glob("**/*.csv"))
+
+
+def test_legitimate_urdf_variations_accepted(tmp_path):
+    """Users' own data must still load: a rotated inertial frame on the receiver, a fuel pod on
+    the fixed boom by a fixed joint (Pinocchio merges it into the boom's inertia), and tiny
+    gimbal masses for other engines. The Kane model reads the merged geometry and still agrees."""
+    from boomdyn.check import compare
+
+    text = _sub(REF_URDF, '<origin xyz="-4.73 0 1.0" rpy="0 0 0"/>',
+                '<origin xyz="-4.73 0 1.0" rpy="0.02 -0.05 0.01"/>')
+    text = _sub(text, '<link name="pivot_roll"/>',
+                '<link name="pivot_roll"><inertial><mass value="1e-9"/><inertia ixx="1e-12" '
+                'ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/></inertial></link>')
+    text = _sub(text, "</robot>", """
+  <joint name="pod_mount" type="fixed">
+    <parent link="fixed_boom"/><child link="pod"/>
+    <origin xyz="-3.0 0 0.3" rpy="0 0 0.2"/>
+  </joint>
+  <link name="pod">
+    <inertial><origin xyz="0 0 0"/><mass value="80.0"/>
+      <inertia ixx="2" ixy="0" ixz="0" iyy="10" iyz="0" izz="10"/></inertial>
+  </link>
+</robot>""")
+    f = tmp_path / "variant.urdf"
+    f.write_text(text)
+    model = boomdyn.CoupledModel.from_urdf(f)
+    assert model.geometry.masses[0] == pytest.approx(680.0)  # boom + pod
+    worst = compare(n_states=5, urdf=f)
+    assert max(worst.values()) <= 1e-9, worst
 
 
 BAD_ARGS = [
