@@ -9,7 +9,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+from pathlib import Path
+
+import numpy as np
 
 from .errors import BoomdynError, ConfigError, TrimError
 
@@ -124,6 +128,10 @@ def cmd_view(args) -> int:
         raise ConfigError(args.result, "<file>", "no such result CSV")
     if not (args.speed > 0 and math.isfinite(args.speed)):
         raise ConfigError("<command line>", "--speed", f"must be positive, got {args.speed!r}")
+    if args.html:
+        from .study import check_writable_dir
+
+        check_writable_dir(Path(args.html).resolve().parent, "--html")
     try:
         from viewer.replay import replay  # the optional extra, imported only here
     except ImportError as exc:
@@ -196,6 +204,15 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("boomdyn: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # writing results: disk full, permissions
+        print(f"boomdyn: error: {exc.filename or '?'}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except (ArithmeticError, np.linalg.LinAlgError) as exc:  # a case the validation missed
+        if os.environ.get("BOOMDYN_TRACEBACK"):
+            raise
+        print(f"boomdyn: numerical failure: {type(exc).__name__}: {exc} (set BOOMDYN_TRACEBACK=1 "
+              "for the traceback, and please report the input)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -22,10 +22,12 @@ DEG = math.pi / 180.0
 
 
 def _f(key: str, unit: str = "", *, scale: float = 1.0, lo: float | None = None,
-       hi: float | None = None, lo_open: bool = False, doc: str = "") -> Any:
-    """Declare a float field read from TOML key ``key`` (value * scale), with a range check."""
+       hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
+       doc: str = "") -> Any:
+    """Declare a float field read from TOML key ``key`` (value * scale), with a range check;
+    ``doc`` is said when the value is out of range."""
     return field(metadata=dict(key=key, unit=unit, scale=scale, lo=lo, hi=hi, lo_open=lo_open,
-                               doc=doc))
+                               hi_open=hi_open, doc=doc))
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,7 @@ class ReceiverAero:
     b: float = _f("b_m", "m", lo=0.0, lo_open=True)
     cbar: float = _f("cbar_m", "m", lo=0.0, lo_open=True)
     CL0: float = _f("CL0")
-    CLa: float = _f("CLa")
+    CLa: float = _f("CLa", lo=0.0, lo_open=True, doc="lift-curve slope")
     CLq: float = _f("CLq")
     CLde: float = _f("CLde")
     CD0: float = _f("CD0", lo=0.0)
@@ -112,7 +114,8 @@ class ReceiverAero:
     Cm0: float = _f("Cm0")
     Cma: float = _f("Cma")
     Cmq: float = _f("Cmq")
-    Cmde: float = _f("Cmde")
+    Cmde: float = _f("Cmde", hi=0.0, hi_open=True,
+                     doc="positive elevator, trailing edge down, pitches the nose down")
     CYb: float = _f("CYb")
     CYp: float = _f("CYp")
     CYr: float = _f("CYr")
@@ -193,11 +196,15 @@ def _u(unit: str) -> str:
 def _check_range(md, v, shown, source, path):
     lo, hi, scale = md.get("lo"), md.get("hi"), md.get("scale", 1.0)
     unit = md.get("unit") or ""
+    why = f" ({md['doc']})" if md.get("doc") else ""
     if lo is not None and (v < lo or (md.get("lo_open") and v <= lo)):
         op = ">" if md.get("lo_open") else ">="
-        raise ConfigError(source, path, f"must be {op} {lo / scale:g}{_u(unit)}, got {shown!r}")
-    if hi is not None and v > hi:
-        raise ConfigError(source, path, f"must be <= {hi / scale:g}{_u(unit)}, got {shown!r}")
+        raise ConfigError(source, path, f"must be {op} {lo / scale:g}{_u(unit)}, got {shown!r}"
+                                        + why)
+    if hi is not None and (v > hi or (md.get("hi_open") and v >= hi)):
+        op = "<" if md.get("hi_open") else "<="
+        raise ConfigError(source, path, f"must be {op} {hi / scale:g}{_u(unit)}, got {shown!r}"
+                                        + why)
 
 
 def _check_instance(obj, source, path):

@@ -3,16 +3,37 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
+import tempfile
 from pathlib import Path
 
+from .errors import ConfigError
 from .findings import all_findings
 from .runner import print_progress, run_scenario, write_scenario
 from .scenario import builtin_names, load_scenario
 from .simulate import atomic_write_text
 
 PAPER_TRIM = dict(theta_deg=33.7, theta_t_deg=32.1, l_m=0.92)
+
+
+def check_writable_dir(path: Path, flag: str) -> None:
+    """Fail before any work (one line, exit 2) if results cannot be written under ``path``; the
+    probe leaves nothing behind."""
+    if path.exists() and not path.is_dir():
+        raise ConfigError("<command line>", flag, f"{path} exists and is not a directory")
+    anc = path
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir():
+        raise ConfigError("<command line>", flag, f"cannot create {path}: {anc} is not a "
+                                                  "directory")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".boomdyn-probe-", dir=anc))
+    except OSError as exc:
+        raise ConfigError("<command line>", flag, f"cannot write under {anc}: "
+                                                  f"{exc.strerror}") from None
 
 
 def _terminate_as_exit(signum, frame):  # SIGTERM -> SystemExit: atomic writes clean up
@@ -58,6 +79,8 @@ def _build(args, backend="pinocchio"):
 
 def cmd_run(args) -> int:
     scen = load_scenario(args.scenario)  # validated before anything is built or written
+    out = Path(args.out) if args.out else Path("out") / scen.name
+    check_writable_dir(out, "--out")
     system = _build(args, args.backend)
     from .trim import trim
 
@@ -65,7 +88,6 @@ def cmd_run(args) -> int:
     if not tr.success:
         print(f"boomdyn run: {tr.message}", file=sys.stderr)
         return 1
-    out = Path(args.out) if args.out else Path("out") / scen.name
     live = None
     if args.view:
         from viewer.live import LiveView  # optional extra
@@ -144,6 +166,7 @@ def report(sruns: dict, findings: list, out: Path) -> str:
 
 def cmd_study(args) -> int:
     out = Path(args.out)
+    check_writable_dir(out, "--out")
     scens = [load_scenario(n) for n in builtin_names()]
     system = _build(args)
     from .trim import trim

@@ -61,6 +61,10 @@ BAD = [
      "receiver_position"),
     ("cfg_bool_type", "config", _sub(REF_TOML, "enabled = true", "enabled = 1"),
      "augmentation.enabled"),
+    ("cfg_zero_lift_slope", "config", _sub(REF_TOML, "CLa = 3.601", "CLa = 0.0"),
+     "receiver_aero.CLa"),
+    ("cfg_elevator_sign", "config", _sub(REF_TOML, "Cmde = -0.574", "Cmde = 0.574"),
+     "receiver_aero.Cmde"),
     ("cfg_syntax", "config", REF_TOML + "\n[flight\n", "<syntax>"),
     ("urdf_negative_mass", "urdf", _sub(REF_URDF, '<mass value="9295.0"/>',
                                         '<mass value="-9295.0"/>'), "link[receiver].mass"),
@@ -182,6 +186,8 @@ BAD_ARGS = [
     (["run", "fig99"], "did you mean"),
     (["view", "missing.csv"], "missing.csv"),
     (["check", "--states", "many"], "--states"),
+    (["check", "--states", "0"], "--states"),
+    (["check", "--tol", "nan"], "--tol"),
 ]
 
 
@@ -192,6 +198,22 @@ def test_bad_cli_arguments(tmp_path, args, key):
     assert p.returncode == 2, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and key in p.stderr, p.stderr
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+
+@pytest.mark.parametrize("cmd", ["run", "study"])
+def test_unwritable_output_fails_before_running(tmp_path, cmd):
+    """--out under a regular file: one line naming --out, exit 2, nothing written, at once."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("keep")
+    args = ["run", "fig4"] if cmd == "run" else ["study"]
+    p = subprocess.run([sys.executable, "-m", "boomdyn.cli", *args, "--out",
+                        str(blocker / "results"), "--no-plots"][: None if cmd == "run" else -1],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and "--out" in p.stderr, p.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a_file"]
+    assert blocker.read_text() == "keep"
 
 
 # ---------------------------------------------------------------- numerical faults
