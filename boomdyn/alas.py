@@ -10,6 +10,7 @@ limits.
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -86,7 +87,9 @@ def load_alas(path=None, rate_limits=None) -> FuzzyALAS:
     known = {"sample_time_s", "load_scale_N", "max_rate_deg_s", "sets", "singletons", "rules"}
     for k in d:
         if k not in known:
-            raise ConfigError(src, k, f"unknown key (known: {', '.join(sorted(known))})")
+            hint = difflib.get_close_matches(k, sorted(known), n=1)
+            tail = f"did you mean '{hint[0]}'?" if hint else f"known: {', '.join(sorted(known))}"
+            raise ConfigError(src, k, f"unknown key ({tail})")
     for k in known:
         if k not in d:
             raise ConfigError(src, k, "missing required value")

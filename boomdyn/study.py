@@ -52,6 +52,8 @@ def register_run(sub, add_common):
     p.add_argument("--backend", choices=("pinocchio", "kane"), default="pinocchio")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--view", action="store_true", help="show the run live in meshcat")
+    p.add_argument("--alas", metavar="FILE", help="fuzzy ALAS rule base TOML for the cases with "
+                                                  "alas = true (default: packaged alas.toml)")
     add_common(p)
     p.set_defaults(func=cmd_run)
 
@@ -82,6 +84,12 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("out") / scen.name
     check_writable_dir(out, "--out")
     system = _build(args, args.backend)
+    alas = None
+    if args.alas:
+        from .alas import load_alas
+
+        ba = system.config.boom_aero
+        alas = load_alas(args.alas, rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
     from .trim import trim
 
     tr = trim(system)
@@ -106,7 +114,7 @@ def cmd_run(args) -> int:
         written.append(run)
 
     try:
-        srun = run_scenario(system, scen, tr, progress=progress,
+        srun = run_scenario(system, scen, tr, progress=progress, alas=alas,
                             live=live.callback if live else None)
         write_scenario(srun, out, plots=not args.no_plots)
         if live is not None and sys.stdin.isatty():

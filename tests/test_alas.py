@@ -59,3 +59,30 @@ def test_rule_to_unknown_singleton_rejected(tmp_path):
     p.write_text(default_alas_path().read_text().replace('PB = "NB"', 'PB = "XX"'))
     with pytest.raises(ConfigError, match=r"rules\.elevator\.PB"):
         load_alas(p)
+
+
+def test_cli_alas_rule_base_file(tmp_path):
+    """`boomdyn run --alas FILE`: a bad rule base fails before anything runs (one line, exit 2,
+    nothing written); a valid one is used (a slower law alleviates less)."""
+    import json
+    import subprocess
+    import sys
+
+    from boomdyn.alas import default_alas_path
+
+    ref = default_alas_path().read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(ref.replace("load_scale_N", "load_scal_N"))
+    cmd = [sys.executable, "-m", "boomdyn.cli", "run", "fig7", "--no-plots", "--out"]
+    p = subprocess.run(cmd + [str(tmp_path / "o1"), "--alas", str(bad)], capture_output=True,
+                       text=True)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert "did you mean 'load_scale_N'" in p.stderr and not (tmp_path / "o1").exists()
+    slow = tmp_path / "slow.toml"
+    slow.write_text(ref.replace("max_rate_deg_s = 20.0", "max_rate_deg_s = 2.0"))
+    for out, extra in (("o2", []), ("o3", ["--alas", str(slow)])):
+        subprocess.run(cmd + [str(tmp_path / out), *extra], check=True, capture_output=True)
+    rms = {o: {c["case"]: c["rms_fz_N"] for c in
+               json.loads((tmp_path / o / "summary.json").read_text())} for o in ("o2", "o3")}
+    assert rms["o2"]["without_alas"] == rms["o3"]["without_alas"]
+    assert rms["o3"]["with_alas"] > 1.5 * rms["o2"]["with_alas"]
