@@ -75,7 +75,7 @@ _URDF_NUMBERS = {
     "axis": {"xyz": (3, "nonzero", True)},
     "limit": {"lower": (1, "finite", False), "upper": (1, "finite", False),
               "effort": (1, "nonnegative", False), "velocity": (1, "nonnegative", False)},
-    "mass": {"value": (1, "positive", True)},
+    "mass": {"value": (1, "nonnegative", True)},
     "inertia": {k: (1, "finite", True) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
     "cylinder": {"radius": (1, "positive", True), "length": (1, "positive", True)},
     "sphere": {"radius": (1, "positive", True)},
@@ -171,11 +171,16 @@ def _validate_urdf_xml(text: str, source: str) -> None:
         except (TypeError, ValueError):
             raise ConfigError(source, f"link[{name}].inertial", "mass or inertia is not a number") \
                 from None
-        if not np.isfinite(m) or m <= 0.0:
+        if not np.isfinite(m) or m < 0.0 or (m == 0.0 and name in BODIES):
             raise ConfigError(source, f"link[{name}].mass", f"must be a positive finite number, "
                                                             f"got {m_el.get('value')!r}")
         if not all(np.isfinite(list(vals.values()))):
             raise ConfigError(source, f"link[{name}].inertia", "all six entries must be finite")
+        if m == 0.0:  # an explicitly massless link (the gimbal links): no inertia either
+            if any(vals.values()):
+                raise ConfigError(source, f"link[{name}].inertia",
+                                  "a massless link must have zero inertia")
+            continue
         J = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
                       [vals["ixy"], vals["iyy"], vals["iyz"]],
                       [vals["ixz"], vals["iyz"], vals["izz"]]])

@@ -13,7 +13,8 @@
   Provenance tags (reference-configuration.md):  F found in a public source,  D derived from one,
   P from the paper,  E engineering estimate.
   Intermediate links of the universal joint (pivot_roll) and of the spherical joint (nozzle_roll,
-  nozzle_pitch) are massless: the joints are ideal (paper assumption 4).
+  nozzle_pitch) are massless: the joints are ideal (paper assumption 4).  They say so with an explicit
+  zero <inertial>, since some engines (PyBullet, DART) give a link without one 1 kg.
 -->
 <robot name="boom_receiver">
   <!-- MuJoCo reads this element when it imports the URDF (massless gimbal links); others ignore it. -->
@@ -44,7 +45,7 @@
     <axis xyz="1 0 0"/>
     <limit lower="-3.14159" upper="3.14159" effort="1e9" velocity="100"/>
   </joint>
-  <link name="pivot_roll"/>
+  <link name="pivot_roll"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
 
   <!-- ... then pitch about the new y axis. -->
   <joint name="theta" type="revolute">
@@ -118,7 +119,7 @@
     <axis xyz="-1 0 0"/>
     <limit lower="-3.14159" upper="3.14159" effort="1e9" velocity="100"/>
   </joint>
-  <link name="nozzle_roll"/>
+  <link name="nozzle_roll"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
   <joint name="theta_t" type="revolute">
     <parent link="nozzle_roll"/>
     <child link="nozzle_pitch"/>
@@ -126,7 +127,7 @@
     <axis xyz="0 -1 0"/>
     <limit lower="-1.5707" upper="1.5707" effort="1e9" velocity="100"/>
   </joint>
-  <link name="nozzle_pitch"/>
+  <link name="nozzle_pitch"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
   <joint name="psi_t" type="revolute">
     <parent link="nozzle_pitch"/>
     <child link="receiver"/>

@@ -21,6 +21,8 @@ from boomdyn.simulate import SimOptions, simulate
 
 REF_TOML = reference_config_path().read_text()
 REF_URDF = default_urdf_path().read_text()
+PIVOT_ROLL = ('<link name="pivot_roll"><inertial><mass value="0"/><inertia ixx="0" ixy="0" '
+              'ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>')
 GOOD_SCEN = """name = "t"
 title = "t"
 horizon_s = 0.5
@@ -98,7 +100,7 @@ BAD = [
                                                   '    <origin xyz="0 0 0"',
                                         '<child link="nozzle_pitch"/>\n'
                                         '    <origin xyz="0 0 0.3"'), "joint[theta_t].origin.xyz"),
-    ("urdf_massive_gimbal", "urdf", _sub(REF_URDF, '<link name="pivot_roll"/>',
+    ("urdf_massive_gimbal", "urdf", _sub(REF_URDF, PIVOT_ROLL,
                                          '<link name="pivot_roll"><inertial><mass value="50"/>'
                                          '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" '
                                          'izz="1"/></inertial></link>'), "joint[phi]"),
@@ -157,7 +159,7 @@ def test_legitimate_urdf_variations_accepted(tmp_path):
 
     text = _sub(REF_URDF, '<origin xyz="-4.73 0 1.0" rpy="0 0 0"/>',
                 '<origin xyz="-4.73 0 1.0" rpy="0.02 -0.05 0.01"/>')
-    text = _sub(text, '<link name="pivot_roll"/>',
+    text = _sub(text, PIVOT_ROLL,
                 '<link name="pivot_roll"><inertial><mass value="1e-9"/><inertia ixx="1e-12" '
                 'ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/></inertial></link>')
     text = _sub(text, "</robot>", """
