@@ -163,3 +163,44 @@ def test_core_never_imports_viewer():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def _result_csv(tmp_path):
+    from boomdyn.runner import run_case
+    from boomdyn.scenario import load_scenario
+    from boomdyn.system import System
+    from boomdyn.trim import trim
+
+    system = System.build()
+    scen = load_scenario("fig5b")
+    r = run_case(system, trim(system), scen, scen.cases[0]).result
+    p = tmp_path / "good.csv"
+    p.write_text(r.to_csv())
+    return p.read_text().splitlines(keepends=True)
+
+
+BAD_CSV = [  # (id, how the good CSV is damaged, words in the message)
+    ("truncated", lambda L: L[:40] + [L[40][: len(L[40]) // 2]], "line 41"),
+    ("nan_angle", lambda L: [L[0], L[1].replace(L[1].split(",")[2], "nan", 1)] + L[2:],
+     "line 2: theta_deg: must be finite"),
+    ("text", lambda L: [L[0], L[1].replace(L[1].split(",")[3], "abc", 1)] + L[2:],
+     "line 2: l_m: expected a number"),
+    ("backwards", lambda L: [L[0]] + L[1:][::-1], "time goes backwards"),
+    ("eb_state", lambda L: [L[0]] + [x.replace("static", "stuck") for x in L[1:]], "eb_state"),
+    ("no_rows", lambda L: L[:1], "no samples"),
+    ("no_column", lambda L: [x.replace("fz_N", "fz_kN", 1) for x in L[:1]] + L[1:], "fz_N"),
+]
+
+
+@pytest.mark.parametrize("name,damage,words", BAD_CSV, ids=[b[0] for b in BAD_CSV])
+def test_view_rejects_malformed_csv(tmp_path, name, damage, words):
+    lines = _result_csv(tmp_path)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("".join(damage(lines)))
+    html = tmp_path / "page.html"
+    out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "view", str(bad), "--html",
+                          str(html)], capture_output=True, text=True)
+    assert out.returncode == 2, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert words in out.stderr and str(bad) in out.stderr, out.stderr
+    assert not html.exists() and not list(tmp_path.glob(".tmp-*"))

@@ -21,22 +21,52 @@ DEG = math.pi / 180.0
 
 
 def read_result_csv(path):
-    """(t [s], Q [rad, m] (n, 6), loads [N] (n, 3), EB states) from a boomdyn result CSV."""
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    """(t [s], Q [rad, m] (n, 6), loads [N] (n, 3), EB states) from a boomdyn result CSV.
+
+    Raises ValueError naming the line and column of the first bad value: coordinates and time must
+    be finite numbers, time must not decrease, the EB state is static or moving; loads may be NaN
+    (a failed run keeps its last samples) and are drawn as zero.
+    """
+    with open(path, newline="", errors="replace") as fh:
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+        header = reader.fieldnames or []
     if not rows:
-        raise ValueError(f"{path}: no samples")
-    need = ["t_s", "fx_N", "fy_N", "fz_N", "eb_state"] + [
-        f"{c}_deg" if c != "l" else "l_m" for c in COORDINATES]
-    missing = [k for k in need if k not in rows[0]]
+        raise ValueError("no samples")
+    cols = ["t_s"] + [f"{c}_deg" if c != "l" else "l_m" for c in COORDINATES]
+    need = cols + ["fx_N", "fy_N", "fz_N", "eb_state"]
+    missing = [k for k in need if k not in header]
     if missing:
-        raise ValueError(f"{path}: not a boomdyn result (missing columns {', '.join(missing)})")
-    t = np.array([float(r["t_s"]) for r in rows])
-    Q = np.array([[float(r[f"{c}_deg"]) * DEG if c != "l" else float(r["l_m"])
-                   for c in COORDINATES] for r in rows])
-    F = np.array([[float(r["fx_N"]), float(r["fy_N"]), float(r["fz_N"])] for r in rows])
-    F = np.nan_to_num(F)
-    return t, Q, F, [r["eb_state"] for r in rows]
+        raise ValueError(f"not a boomdyn result (missing columns {', '.join(missing)})")
+    data = np.empty((len(rows), len(cols) + 3))
+    states = []
+    for i, r in enumerate(rows):
+        line = i + 2  # the header is line 1
+        for j, k in enumerate(cols + ["fx_N", "fy_N", "fz_N"]):
+            raw = r.get(k)
+            try:
+                x = float(raw)
+            except (TypeError, ValueError):
+                raise ValueError(f"line {line}: {k}: expected a number, got "
+                                 f"{raw!r}") from None
+            if j < len(cols) and not math.isfinite(x):
+                raise ValueError(f"line {line}: {k}: must be finite, got {raw!r}")
+            data[i, j] = x
+        if r.get("eb_state") not in ("static", "moving"):
+            raise ValueError(f"line {line}: eb_state: expected static or moving, got "
+                             f"{r.get('eb_state')!r}")
+        states.append(r["eb_state"])
+    t = data[:, 0]
+    back = np.flatnonzero(np.diff(t) < 0)
+    if back.size:
+        raise ValueError(f"line {back[0] + 3}: t_s: time goes backwards "
+                         f"({t[back[0]]:g} -> {t[back[0] + 1]:g} s)")
+    Q = data[:, 1:7].copy()
+    for k, c in enumerate(COORDINATES):
+        if c != "l":
+            Q[:, k] *= DEG
+    F = np.nan_to_num(data[:, 7:10])
+    return t, Q, F, states
 
 
 def build(vis, urdf=None):
