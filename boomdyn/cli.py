@@ -1,4 +1,5 @@
-"""Command-line interface: ``boomdyn trim | modes | check | scenarios | run | study | view``.
+"""Command-line interface: ``boomdyn trim | modes | check | scenarios | run | study | sweep |
+view``.
 
 Bad input (file, key, value) ends with one line on stderr and exit status 2, before anything is
 written.
@@ -173,7 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--urdf", metavar="FILE", help="URDF of the system (default: packaged)")
     p.set_defaults(func=cmd_view)
     for name, mod in (("check", "check"), ("scenarios", "study"), ("run", "study"),
-                      ("study", "study")):
+                      ("study", "study"), ("sweep", "sweep")):
         try:
             module = __import__(f"boomdyn.{mod}", fromlist=["register"])
         except ImportError:

@@ -102,12 +102,44 @@ def _name(src, key, v):
     return v
 
 
-def parse_scenario(d: dict, src: str) -> Scenario:
-    """Validate a scenario table (as read from TOML)."""
+def parse_case(c, src: str, where: str, name: str | None = None) -> Case:
+    """Validate one case table; ``where`` names it in messages (``cases[3]``); ``name``, when
+    given, is used instead of a ``name`` key (which must then be absent)."""
+    if not isinstance(c, dict):
+        raise ConfigError(src, where, "expected a table")
+    known = _CASE_KEYS if name is None else _CASE_KEYS - {"name"}
+    for k in c:
+        if k not in known:
+            raise _unknown(src, f"{where}.", k, known)
+    if name is None:
+        if "name" not in c:
+            raise ConfigError(src, f"{where}.name", "missing required value")
+        name = _name(src, f"{where}.name", c["name"])
+    v = {**CASE_DEFAULTS, **c}
+    if v["eb_mode"] not in EB_MODES:
+        raise ConfigError(src, f"{where}.eb_mode", f"must be one of {', '.join(EB_MODES)}, "
+                                                   f"got {v['eb_mode']!r}")
+    if not isinstance(v["alas"], bool):
+        raise ConfigError(src, f"{where}.alas", f"expected true or false, got {v['alas']!r}")
+    return Case(
+        name=name, eb_mode=v["eb_mode"],
+        displacement=_vector(src, f"{where}.displacement_m", v["displacement_m"], 3.0),
+        velocity=_vector(src, f"{where}.velocity_m_s", v["velocity_m_s"], 3.0),
+        thrust_change=_number(src, f"{where}.thrust_change", v["thrust_change"], -0.5, 0.5),
+        alas=v["alas"],
+        boom_elevator=_number(src, f"{where}.boom_elevator_deg", v["boom_elevator_deg"],
+                              -20.0, 20.0) * DEG,
+        boom_rudder=_number(src, f"{where}.boom_rudder_deg", v["boom_rudder_deg"],
+                            -20.0, 20.0) * DEG)
+
+
+def parse_header(d: dict, src: str, keys: set) -> tuple:
+    """Validate the keys shared by scenario and sweep files: (name, title, horizon [s], output
+    sampling [s], plot columns)."""
     for k in d:
-        if k not in _SCENARIO_KEYS:
-            raise _unknown(src, "", k, _SCENARIO_KEYS)
-    for k in ("name", "title", "horizon_s", "cases"):
+        if k not in keys:
+            raise _unknown(src, "", k, keys)
+    for k in ("name", "title", "horizon_s"):
         if k not in d:
             raise ConfigError(src, k, "missing required value")
     name = _name(src, "name", d["name"])
@@ -122,40 +154,25 @@ def parse_scenario(d: dict, src: str) -> Scenario:
     for p in plot:
         if p not in SimResult.CSV_COLUMNS or p in ("t_s", "eb_state"):
             raise ConfigError(src, "plot", f"{p!r} is not a numeric CSV column")
+    return name, d["title"], horizon, dt, tuple(plot)
+
+
+def parse_scenario(d: dict, src: str) -> Scenario:
+    """Validate a scenario table (as read from TOML)."""
+    name, title, horizon, dt, plot = parse_header(d, src, _SCENARIO_KEYS)
+    if "cases" not in d:
+        raise ConfigError(src, "cases", "missing required value")
     cases_in = d["cases"]
     if not isinstance(cases_in, list) or not cases_in:
         raise ConfigError(src, "cases", "expected one or more [[cases]] tables")
     cases, seen = [], set()
     for i, c in enumerate(cases_in):
-        where = f"cases[{i}]."
-        if not isinstance(c, dict):
-            raise ConfigError(src, f"cases[{i}]", "expected a table")
-        for k in c:
-            if k not in _CASE_KEYS:
-                raise _unknown(src, where, k, _CASE_KEYS)
-        if "name" not in c:
-            raise ConfigError(src, f"{where}name", "missing required value")
-        cname = _name(src, f"{where}name", c["name"])
-        if cname in seen:
-            raise ConfigError(src, f"{where}name", f"duplicate case name {cname!r}")
-        seen.add(cname)
-        v = {**CASE_DEFAULTS, **c}
-        if v["eb_mode"] not in EB_MODES:
-            raise ConfigError(src, f"{where}eb_mode", f"must be one of {', '.join(EB_MODES)}, "
-                                                      f"got {v['eb_mode']!r}")
-        if not isinstance(v["alas"], bool):
-            raise ConfigError(src, f"{where}alas", f"expected true or false, got {v['alas']!r}")
-        cases.append(Case(
-            name=cname, eb_mode=v["eb_mode"],
-            displacement=_vector(src, f"{where}displacement_m", v["displacement_m"], 3.0),
-            velocity=_vector(src, f"{where}velocity_m_s", v["velocity_m_s"], 3.0),
-            thrust_change=_number(src, f"{where}thrust_change", v["thrust_change"], -0.5, 0.5),
-            alas=v["alas"],
-            boom_elevator=_number(src, f"{where}boom_elevator_deg", v["boom_elevator_deg"],
-                                  -20.0, 20.0) * DEG,
-            boom_rudder=_number(src, f"{where}boom_rudder_deg", v["boom_rudder_deg"],
-                                -20.0, 20.0) * DEG))
-    return Scenario(name=name, title=d["title"], horizon=horizon, output_dt=dt, plot=tuple(plot),
+        case = parse_case(c, src, f"cases[{i}]")
+        if case.name in seen:
+            raise ConfigError(src, f"cases[{i}].name", f"duplicate case name {case.name!r}")
+        seen.add(case.name)
+        cases.append(case)
+    return Scenario(name=name, title=title, horizon=horizon, output_dt=dt, plot=plot,
                     cases=tuple(cases), source=src)
 
 

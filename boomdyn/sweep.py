@@ -1,0 +1,323 @@
+"""Parameter sweeps: a grid of cases run from one trim, in parallel worker processes, one summary
+row per case (ALAS validation, disturbance envelopes: the thousands of cases of the brief).
+
+A sweep TOML file::
+
+    name = "vertical_alas"               # required: [A-Za-z0-9_.-]+
+    title = "ALAS over vertical offsets" # required
+    horizon_s = 20.0                     # required: simulated time per case [s]
+    output_dt_s = 0.02                   # optional: sampling the summary is computed from [s]
+
+    [base]                               # optional: keys of a scenario case (not name), the
+    alas = true                          #   defaults of boomdyn/scenario.py otherwise
+
+    [grid]                               # required: axis = [values]; the cases are the
+    displacement_z_m = [-0.5, 0.0, 0.5]  #   Cartesian product, the last axis varying fastest
+    velocity_y_m_s = [0.0, 0.1]
+
+Axes: ``displacement_{x,y,z}_m``, ``velocity_{x,y,z}_m_s`` (S_T components, replacing that
+component of the base), ``thrust_change``, ``boom_elevator_deg``, ``boom_rudder_deg``, ``alas``,
+``eb_mode``. Each value is validated as the scenario key it sets, so a bad one fails at load time
+with one line naming ``grid.<axis>[k]``.
+
+The summary (``sweep.csv``) does not depend on the number of workers: each case runs alone from
+the same trim, and the rows are written in case order.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import math
+import multiprocessing
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+from .params import read_toml
+from .scenario import (
+    CASE_DEFAULTS,
+    SCENARIO_DEFAULTS,
+    Scenario,
+    _unknown,
+    parse_case,
+    parse_header,
+)
+
+#: axis -> (case key, vector component or None)
+AXES = {
+    "displacement_x_m": ("displacement_m", 0),
+    "displacement_y_m": ("displacement_m", 1),
+    "displacement_z_m": ("displacement_m", 2),
+    "velocity_x_m_s": ("velocity_m_s", 0),
+    "velocity_y_m_s": ("velocity_m_s", 1),
+    "velocity_z_m_s": ("velocity_m_s", 2),
+    "thrust_change": ("thrust_change", None),
+    "boom_elevator_deg": ("boom_elevator_deg", None),
+    "boom_rudder_deg": ("boom_rudder_deg", None),
+    "alas": ("alas", None),
+    "eb_mode": ("eb_mode", None),
+}
+MAX_CASES = 100_000
+_KEYS = {"name", "title", "horizon_s", "output_dt_s", "base", "grid"}
+SUMMARY_COLUMNS = ("status", "t_end_s", "switches", "peak_abs_fx_N", "peak_abs_fy_N",
+                   "peak_abs_fz_N", "rms_fx_N", "rms_fy_N", "rms_fz_N", "peak_abs_dtheta_deg",
+                   "peak_abs_phi_deg", "rhs_calls", "message")
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: its grid (axis, values in the file's units) and the expanded cases."""
+
+    name: str
+    title: str
+    axes: tuple
+    scenario: Scenario
+    source: str
+
+    def grid_values(self, k: int) -> tuple:
+        """The axis values of case ``k`` (file units)."""
+        sizes = [len(v) for _, v in self.axes]
+        idx = np.unravel_index(k, sizes)
+        return tuple(vals[i] for (_, vals), i in zip(self.axes, idx, strict=True))
+
+
+def _case_dict(base: dict, axes, combo) -> dict:
+    c = {k: (list(v) if isinstance(v, list) else v) for k, v in base.items()}
+    for (axis, _), value in zip(axes, combo, strict=True):
+        key, comp = AXES[axis]
+        if comp is None:
+            c[key] = value
+        else:
+            vec = list(c.get(key, CASE_DEFAULTS[key]))
+            if len(vec) == 3:  # a malformed base vector is reported by parse_case
+                vec[comp] = value
+            c[key] = vec
+    return c
+
+
+def parse_sweep(d: dict, src: str) -> Sweep:
+    """Validate a sweep table (as read from TOML)."""
+    name, title, horizon, dt, _ = parse_header({k: v for k, v in d.items()
+                                                if k not in ("base", "grid")}, src,
+                                               _KEYS - {"base", "grid"})
+    base = d.get("base", {})
+    if not isinstance(base, dict):
+        raise ConfigError(src, "base", "expected a table")
+    parse_case(base, src, "base", name="base")  # the base alone must be a valid case
+    if "grid" not in d:
+        raise ConfigError(src, "grid", "missing required value")
+    grid = d["grid"]
+    if not isinstance(grid, dict) or not grid:
+        raise ConfigError(src, "grid", "expected a table of axis = [values]")
+    axes = []
+    for axis, values in grid.items():
+        if axis not in AXES:
+            raise _unknown(src, "grid.", axis, AXES)
+        if not isinstance(values, list) or not values:
+            raise ConfigError(src, f"grid.{axis}", f"expected a non-empty list, got {values!r}")
+        for k, value in enumerate(values):  # each value checked as the case key it sets
+            try:
+                parse_case(_case_dict(base, [(axis, None)], [value]), src, "x", name="x")
+            except ConfigError as exc:
+                raise ConfigError(src, f"grid.{axis}[{k}]", exc.reason) from None
+        if len(set(map(repr, values))) != len(values):
+            raise ConfigError(src, f"grid.{axis}", "repeats a value")
+        axes.append((axis, tuple(values)))
+    n = math.prod(len(v) for _, v in axes)
+    if n > MAX_CASES:
+        raise ConfigError(src, "grid", f"{n} cases; at most {MAX_CASES} per sweep")
+    width = len(str(n - 1))
+    cases = tuple(parse_case(_case_dict(base, axes, combo), src, f"case {k}",
+                             name=f"case_{k:0{width}d}")
+                  for k, combo in enumerate(itertools.product(*(v for _, v in axes))))
+    scen = Scenario(name=name, title=title, horizon=horizon, output_dt=dt,
+                    plot=tuple(SCENARIO_DEFAULTS["plot"]), cases=cases, source=src)
+    return Sweep(name=name, title=title, axes=tuple(axes), scenario=scen, source=src)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    p = Path(path)
+    return parse_sweep(read_toml(p), str(p))
+
+
+def summary_row(result, trim_theta: float) -> dict:
+    """The summary of one case result (units in the names)."""
+    nl = np.nan_to_num(np.abs(result.nozzle_load_B), nan=0.0)
+    rms = np.sqrt(np.mean(np.nan_to_num(result.nozzle_load_B) ** 2, axis=0))
+    q = np.nan_to_num(result.q)
+    return dict(
+        status=result.status, t_end_s=float(result.t[-1]), switches=len(result.switches()),
+        peak_abs_fx_N=float(nl[:, 0].max()), peak_abs_fy_N=float(nl[:, 1].max()),
+        peak_abs_fz_N=float(nl[:, 2].max()), rms_fx_N=float(rms[0]), rms_fy_N=float(rms[1]),
+        rms_fz_N=float(rms[2]),
+        peak_abs_dtheta_deg=float(np.max(np.abs(q[:, 1] - trim_theta)) * 180.0 / math.pi),
+        peak_abs_phi_deg=float(np.max(np.abs(q[:, 0])) * 180.0 / math.pi),
+        rhs_calls=int(result.nfev), message=result.message)
+
+
+# ------------------------------------------------------------------ workers
+_STATE: dict = {}
+
+
+def _init_worker(sweep: Sweep, config, urdf, backend: str, alas_path) -> None:
+    """Build the system, trim and ALAS once per process (deterministic: every process gets the
+    same trim bit for bit)."""
+    from .alas import load_alas
+    from .system import System
+    from .trim import trim
+
+    system = System.build(config, urdf, backend=backend)
+    ba = system.config.boom_aero
+    alas = load_alas(alas_path, rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
+    _STATE.update(sweep=sweep, system=system, trim=trim(system, raise_on_failure=True),
+                  alas=alas)
+
+
+def _run_one(k: int) -> dict:
+    from .runner import run_case
+
+    sw, tr = _STATE["sweep"], _STATE["trim"]
+    run = run_case(_STATE["system"], tr, sw.scenario, sw.scenario.cases[k], alas=_STATE["alas"])
+    return summary_row(run.result, float(tr.q[1]))
+
+
+def run_sweep(sweep: Sweep, *, config=None, urdf=None, backend: str = "pinocchio",
+              alas_path=None, workers: int = 1, progress=None) -> list:
+    """Run every case; returns the summary rows in case order.
+
+    ``workers`` > 1 runs the cases in that many worker processes: forked from this one after the
+    system is built and trimmed where the platform forks (no start-up cost), else spawned (each
+    builds and trims for itself, to the same bits). ``progress(done, total)`` is called as rows
+    arrive. On an interrupt (Ctrl-C, SIGTERM as SystemExit) the rows finished so far, in order,
+    are attached to the exception as ``partial_rows``.
+    """
+    n = len(sweep.scenario.cases)
+    rows: list = []
+    args = (sweep, config, urdf, backend, alas_path)
+    try:
+        if workers <= 1 or "fork" in multiprocessing.get_all_start_methods():
+            _init_worker(*args)
+        if workers <= 1:
+            for k in range(n):
+                rows.append(_run_one(k))
+                if progress:
+                    progress(len(rows), n)
+        else:
+            if "fork" in multiprocessing.get_all_start_methods():
+                pool = dict(mp_context=multiprocessing.get_context("fork"))
+            else:
+                pool = dict(mp_context=multiprocessing.get_context("spawn"),
+                            initializer=_init_worker, initargs=args)
+            chunk = max(1, min(8, n // (8 * workers)))  # small: an interrupt waits for one
+            ex = ProcessPoolExecutor(workers, **pool)
+            try:
+                for row in ex.map(_run_one, range(n), chunksize=chunk):
+                    rows.append(row)
+                    if progress:
+                        progress(len(rows), n)
+            finally:
+                ex.shutdown(wait=True, cancel_futures=True)
+    except BaseException as exc:
+        exc.partial_rows = rows
+        raise
+    return rows
+
+
+def to_csv(sweep: Sweep, rows: list) -> str:
+    """sweep.csv: case, the grid axes (file units), then SUMMARY_COLUMNS; floats as repr."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["case", *(a for a, _ in sweep.axes), *SUMMARY_COLUMNS])
+
+    def cell(x):
+        if isinstance(x, bool):
+            return "true" if x else "false"
+        return repr(x) if isinstance(x, float) else x
+
+    for k, row in enumerate(rows):
+        w.writerow([sweep.scenario.cases[k].name, *(cell(x) for x in sweep.grid_values(k)),
+                    *(cell(row[c]) for c in SUMMARY_COLUMNS)])
+    return buf.getvalue()
+
+
+# ------------------------------------------------------------------ CLI
+def _workers(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 1 <= n <= 256:
+        raise argparse.ArgumentTypeError(f"must be 1 ... 256, got {n}")
+    return n
+
+
+def register_sweep(sub, add_common):
+    p = sub.add_parser("sweep", help="run a grid of cases in parallel, one summary row each")
+    p.add_argument("file", help="sweep TOML file (see boomdyn/sweep.py)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default out/<sweep name>)")
+    p.add_argument("--workers", type=_workers, default=1, help="worker processes (default 1)")
+    p.add_argument("--backend", choices=("pinocchio", "kane"), default="pinocchio")
+    p.add_argument("--alas", metavar="FILE", help="fuzzy ALAS rule base TOML (default: packaged)")
+    add_common(p)
+    p.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args) -> int:
+    import json
+
+    from .alas import load_alas
+    from .simulate import atomic_write_text
+    from .study import _terminate_as_exit, check_writable_dir
+    from .system import System
+    from .trim import trim
+
+    sweep = load_sweep(args.file)
+    out = Path(args.out) if args.out else Path("out") / sweep.name
+    check_writable_dir(out, "--out")
+    system = System.build(args.config, args.urdf, backend=args.backend)  # validates both files
+    ba = system.config.boom_aero
+    load_alas(args.alas, rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
+    tr = trim(system, raise_on_failure=True)
+    n = len(sweep.scenario.cases)
+    print(f"boomdyn sweep {sweep.name}: {n} cases on {args.workers} worker(s) -> {out}/",
+          file=sys.stderr)
+    step = max(1, n // 20)
+
+    def progress(done, total):
+        if done % step == 0 or done == total:
+            print(f"  {done}/{total} cases", file=sys.stderr, flush=True)
+
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminate_as_exit)
+
+    def write(rows, note):
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "sweep.csv", to_csv(sweep, rows))
+        counts = {s: sum(r["status"] == s for r in rows)
+                  for s in ("completed", "disconnect", "failed")}
+        atomic_write_text(out / "sweep.json", json.dumps(dict(
+            name=sweep.name, title=sweep.title, source=sweep.source, cases=n,
+            finished=len(rows), note=note, statuses=counts, horizon_s=sweep.scenario.horizon,
+            axes={a: list(v) for a, v in sweep.axes}, trim=tr.to_dict()),
+            indent=2, sort_keys=True) + "\n")
+
+    try:
+        rows = run_sweep(sweep, config=args.config, urdf=args.urdf, backend=args.backend,
+                         alas_path=args.alas, workers=args.workers, progress=progress)
+    except (KeyboardInterrupt, SystemExit) as exc:
+        done = getattr(exc, "partial_rows", [])
+        write(done, f"interrupted after {len(done)} of {n} cases")
+        raise
+    write(rows, "complete")
+    failed = sum(r["status"] == "failed" for r in rows)
+    print(f"sweep: {out / 'sweep.csv'}; failed cases: {failed}", file=sys.stderr)
+    return 1 if failed else 0
