@@ -103,9 +103,7 @@ def _case_dict(base: dict, axes, combo) -> dict:
 
 def parse_sweep(d: dict, src: str) -> Sweep:
     """Validate a sweep table (as read from TOML)."""
-    name, title, horizon, dt, _ = parse_header({k: v for k, v in d.items()
-                                                if k not in ("base", "grid")}, src,
-                                               _KEYS - {"base", "grid"})
+    name, title, horizon, dt, _ = parse_header(d, src, _KEYS)
     base = d.get("base", {})
     if not isinstance(base, dict):
         raise ConfigError(src, "base", "expected a table")

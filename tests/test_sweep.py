@@ -100,6 +100,7 @@ BAD = [  # (id, text, words in the one-line message)
      "640000 cases; at most 100000"),
     ("grid_unknown_key", GOOD + "workers = 2\n", "grid.workers"),
     ("top_unknown_key", "colour = 1\n" + GOOD, "colour: unknown key"),
+    ("grid_typo", GOOD.replace("[grid]", "[gird]"), "gird: unknown key (did you mean 'grid'?)"),
     ("horizon", GOOD.replace("horizon_s = 1.0", "horizon_s = -1.0"), "horizon_s"),
 ]
 
