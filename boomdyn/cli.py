@@ -175,13 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_view)
     for name, mod in (("check", "check"), ("scenarios", "study"), ("run", "study"),
                       ("study", "study"), ("sweep", "sweep")):
-        try:
-            module = __import__(f"boomdyn.{mod}", fromlist=["register"])
-        except ImportError:
-            continue
-        reg = getattr(module, f"register_{name}", None)
-        if reg is not None:
-            reg(sub, _add_common)
+        module = __import__(f"boomdyn.{mod}", fromlist=["register"])  # core: must import
+        getattr(module, f"register_{name}")(sub, _add_common)
     return ap
 
 

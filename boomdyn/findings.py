@@ -116,7 +116,9 @@ def fig6(srun) -> Finding:
                "Eq. 14) and the EB's own weight then set fx at once to very different values "
                f"(fx at t = {runs[0].t[1]:.2f} s: " + ", ".join(f"{x:.0f}" for x in fx0)
                + " N), and through the receptacle's offset from the receiver's CG fz follows. "
-               "The lateral cases (fig6b), with no axial component, show the paper's finding.")
+               "The lateral cases (fig6b), with no axial component, show the paper's finding; the "
+               "supplementary section below removes the axial component and explains why fig6a "
+               "still does not.")
     return Finding(f"{srun.scenario.name}.spread",
                    "velocity cases: loads nearly coincide at first, drift apart as the "
                    "positions drift apart",

@@ -214,13 +214,18 @@ class _Failure(Exception):
     pass
 
 
+#: an initial telescope rate below this is rounding of an EB at rest [m/s] (inverse kinematics of
+#: a velocity normal to the boom gives about 1e-17 m/s, not 0)
+U6_AT_REST = 1e-12
+
+
 def initial_mode(plant: Plant, y0, inputs: Inputs, eb_mode: str):
     """EB mode at the start: moving if l is moving; else static (switching model; a load above F0
     then switches at t = 0) or, for the always-moving model, sliding towards the holding force."""
     u6 = float(y0[6 + I_L])
     if eb_mode == "static":
         return ("static", 0.0)
-    if u6 != 0.0:
+    if abs(u6) > U6_AT_REST:
         return ("moving", 1.0 if u6 > 0 else -1.0)
     if eb_mode == "switching":
         return ("static", 0.0)
@@ -306,7 +311,7 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     samples_t, samples_y, samples_mode, samples_in = [], [], [], []
     events: list[Event] = []
     mode = initial_mode(plant, y, inputs, opt.eb_mode)
-    if opt.eb_mode == "static":
+    if opt.eb_mode == "static" or abs(y[6 + I_L]) <= U6_AT_REST:
         y[6 + I_L] = 0.0
     grid_dt = opt.output_dt
     n_grid = int(math.floor(t_final / grid_dt + 1e-9))

@@ -9,6 +9,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from .errors import ConfigError
 from .findings import all_findings
 from .runner import print_progress, run_scenario, write_scenario
@@ -130,7 +132,27 @@ def cmd_run(args) -> int:
     return 1 if failed else 0
 
 
-def report(sruns: dict, findings: list, out: Path) -> str:
+def fig6a_telescope_held(system, tr, srun):
+    """Supplementary run for the fig6a finding: the same cases with the velocity component along
+    the boom removed (at trim), so the telescope starts static. Returns (spread over the first
+    0.5 s, over the last 5 s) [N] and the ScenarioRun."""
+    from dataclasses import replace
+
+    from .findings import spread
+    from .kinematics import R_TB
+    from .scenario import Scenario
+
+    x_B_T = R_TB(float(tr.q[0]), float(tr.q[1]))[:, 0]
+    cases = tuple(replace(c, velocity=tuple(np.asarray(c.velocity) - np.dot(c.velocity, x_B_T)
+                                            * x_B_T)) for c in srun.scenario.cases)
+    scen = Scenario(**{**srun.scenario.__dict__, "name": "fig6a_held", "cases": cases})
+    held = run_scenario(system, scen, tr)
+    runs = [r.result for r in held.runs]
+    T = min(r.t[-1] for r in runs)
+    return spread(runs, 0.0, 0.5), spread(runs, T - 5.0, T), held
+
+
+def report(sruns: dict, findings: list, out: Path, supplement: list | None = None) -> str:
     """Markdown report of the study (deterministic: no wall times, no dates)."""
     tr = sruns["fig4"].trim.to_dict()
     L = ["# boomdyn: the coupled-mode study of Yang, Yang & Lu (2017), reproduced", "",
@@ -156,6 +178,7 @@ def report(sruns: dict, findings: list, out: Path) -> str:
           "lateral cases reach the |phi| = 15 deg disconnect limit before 20 s. This is the "
           "paper's own remark (theta and phi are not stabilized, section 3.3) and is explained "
           "in docs/modes.md.", ""]
+    L += list(supplement or [])
     for name, srun in sruns.items():
         s = srun.scenario
         L += [f"## {name}: {s.title}", "", f"![{name}]({name}/{name}.png)", "",
@@ -190,7 +213,20 @@ def cmd_study(args) -> int:
         sruns[s.name] = sr
         timing[s.name] = {r.case.name: round(r.wall_time, 3) for r in sr.runs}
     findings = all_findings(sruns)
-    atomic_write_text(out / "report.md", report(sruns, findings, out))
+    a, b, held = fig6a_telescope_held(system, tr, sruns["fig6a"])
+    fx0 = ", ".join(f"{r.result.nozzle_load_B[1, 0]:.0f}" for r in held.runs)
+    supplement = [
+        "### fig6a with the telescope held at the start (supplementary)", "",
+        "The conventions give the receiver's centre of mass the whole horizontal velocity, so "
+        "its component along the boom starts the telescope sliding. Removing that component "
+        "(the same three cases, velocity projected normal to the boom at trim, EB static at "
+        f"t = 0) makes the first loads small (fx at t = {held.runs[0].result.t[1]:.2f} s: {fx0} "
+        f"N), but the spread is still {a:.0f} N over the first 0.5 s against {b:.0f} N over "
+        "the last 5 s. Near trim the response is close to linear in the disturbance, so the "
+        "loads of 0.1, -0.1 and -0.2 m/s scale with it from the first instant, and the "
+        "longitudinal modes are damped, so they do not drift apart later. The paper's "
+        "'nearly the same at first' is not reproduced by either reading.", ""]
+    atomic_write_text(out / "report.md", report(sruns, findings, out, supplement))
     atomic_write_text(out / "findings.json", json.dumps(
         [f.__dict__ for f in findings], indent=2, sort_keys=True) + "\n")
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=2, sort_keys=True) + "\n")

@@ -164,6 +164,27 @@ def test_report_written(tmp_path, study):
     assert np.isfinite(study["fig4"].trim.q).all()
 
 
+def test_fig6a_with_telescope_held_still_spreads_at_once(study):
+    """The supplementary fig6a runs of the report: velocity normal to the boom, so the telescope
+    starts at rest (l' = 0 exactly, EB static; -0.2 m/s raises |F12x| above F0 at once and then
+    slides) and the first nozzle loads are small; but the response
+    near trim is close to linear in the disturbance, so the loads of +0.1, -0.1 and -0.2 m/s
+    scale with it at once: the -0.2 m/s case's first axial load is about twice the -0.1 m/s one
+    (within 10 %), and the spread over the first 0.5 s is not below that over the last 5 s."""
+    from boomdyn.study import fig6a_telescope_held
+
+    tr = study["fig6a"].trim
+    a, b, held = fig6a_telescope_held(System.build(), tr, study["fig6a"])
+    r = {run.case.name: run.result for run in held.runs}
+    for res in r.values():  # starts static: the first EB event, if any, is static -> moving
+        kinds = [e.kind for e in res.events if e.kind != "disconnect"]
+        assert res.v[0, 2] == 0.0 and (not kinds or kinds[0] == "static_to_moving"), kinds
+        assert abs(res.nozzle_load_B[1, 0]) < 0.3 * 1400.0  # far below F0: no sliding start
+    ratio = r["forward_-0.2"].nozzle_load_B[1, 0] / r["forward_-0.1"].nozzle_load_B[1, 0]
+    assert ratio == pytest.approx(2.0, rel=0.1)
+    assert not a < b
+
+
 @pytest.mark.parametrize("name", ["fig4", "fig5b", "fig6a", "fig7"])
 def test_default_tolerances_match_tight_reference(name):
     """Same switching sequence as a DOP853 run at rtol = atol = 1e-12, end state within 1e-6
