@@ -16,6 +16,7 @@ try:
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised with BOOMDYN_NO_NUMBA=1
+
     def njit(fn):
         return fn
 

@@ -48,8 +48,9 @@ class AtmosphereState:
 def isa(h: float) -> AtmosphereState:
     """ISA state at geopotential altitude ``h`` [m] (valid -610 m ... 32 km)."""
     if not (H_MIN <= h <= H_MAX) or math.isnan(h):
-        raise ValueError(f"altitude {h!r} m outside the atmosphere model "
-                         f"({H_MIN:g} ... {H_MAX:g} m)")
+        raise ValueError(
+            f"altitude {h!r} m outside the atmosphere model ({H_MIN:g} ... {H_MAX:g} m)"
+        )
     k = 0
     while k + 1 < len(_LAYERS) and h >= _LAYERS[k + 1][0]:
         k += 1

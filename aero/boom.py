@@ -107,8 +107,15 @@ def boom_kernel(wy, wz, vwx, vwy, vwz, L_FB, l, u6, rho, de, dr, kn, ka, P, xg, 
 
 
 def surface_params(surf) -> list:
-    return [surf.area, surf.lift_slope, surf.arm, surf.incidence, surf.limit, surf.cd0,
-            1.0 / (math.pi * surf.oswald * surf.aspect_ratio)]
+    return [
+        surf.area,
+        surf.lift_slope,
+        surf.arm,
+        surf.incidence,
+        surf.limit,
+        surf.cd0,
+        1.0 / (math.pi * surf.oswald * surf.aspect_ratio),
+    ]
 
 
 class BoomAerodynamics:
@@ -134,17 +141,39 @@ class BoomAerodynamics:
     def _segment(self, s0, length, omega_B, vw_B, u6, rho):
         """Force [N] and moment about the pivot [N m] (S_B) of the fairing over [s0, s0+length]."""
         out = np.zeros(6)
-        segment_kernel(float(s0), float(length), float(omega_B[1]), float(omega_B[2]),
-                       float(vw_B[0]), float(vw_B[1]), float(vw_B[2]), float(u6), float(rho),
-                       self.kn, self.ka, self.xg, self.wg, out, 0)
+        segment_kernel(
+            float(s0),
+            float(length),
+            float(omega_B[1]),
+            float(omega_B[2]),
+            float(vw_B[0]),
+            float(vw_B[1]),
+            float(vw_B[2]),
+            float(u6),
+            float(rho),
+            self.kn,
+            self.ka,
+            self.xg,
+            self.wg,
+            out,
+            0,
+        )
         return out[:3], out[3:]
 
     def surfaces(self, omega_B, vw_B, rho, elevator, rudder):
         """Force and moment about the pivot (S_B) of elevator and rudder at deflections [rad]
         (clipped to their limits)."""
         out = np.zeros(6)
-        args = (float(omega_B[1]), float(omega_B[2]), float(vw_B[0]), float(vw_B[1]),
-                float(vw_B[2]), float(rho), out, 0)
+        args = (
+            float(omega_B[1]),
+            float(omega_B[2]),
+            float(vw_B[0]),
+            float(vw_B[1]),
+            float(vw_B[2]),
+            float(rho),
+            out,
+            0,
+        )
         surface_kernel(0, self.P, 0, float(elevator), *args)
         surface_kernel(1, self.P, _NS, float(rudder), *args)
         return out[:3], out[3:]
@@ -166,7 +195,23 @@ class BoomAerodynamics:
         The axial component of omega does not act on a round fairing and is not needed.
         """
         out = self._out
-        boom_kernel(float(omega_B[1]), float(omega_B[2]), float(vw_B[0]), float(vw_B[1]),
-                    float(vw_B[2]), self.L_FB, float(l), float(u6), float(rho), float(elevator),
-                    float(rudder), self.kn, self.ka, self.P, self.xg, self.wg, out)
+        boom_kernel(
+            float(omega_B[1]),
+            float(omega_B[2]),
+            float(vw_B[0]),
+            float(vw_B[1]),
+            float(vw_B[2]),
+            self.L_FB,
+            float(l),
+            float(u6),
+            float(rho),
+            float(elevator),
+            float(rudder),
+            self.kn,
+            self.ka,
+            self.P,
+            self.xg,
+            self.wg,
+            out,
+        )
         return out[0:3].copy(), out[3:6].copy(), out[6:9].copy(), out[9:12].copy()

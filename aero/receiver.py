@@ -19,16 +19,48 @@ import numpy as np
 from ._jit import njit
 
 # parameter layout of the kernel
-_KEYS = ("S", "b", "cbar", "CL0", "CLa", "CLq", "CLde", "CD0", "CD1", "CD2", "Cm0", "Cma", "Cmq",
-         "Cmde", "CYb", "CYp", "CYr", "CYda", "CYdr", "Clb", "Clp", "Clr", "Clda", "Cldr", "Cnb",
-         "Cnp", "Cnr", "Cnda", "Cndr", "de_limit", "da_limit", "dr_limit")
+_KEYS = (
+    "S",
+    "b",
+    "cbar",
+    "CL0",
+    "CLa",
+    "CLq",
+    "CLde",
+    "CD0",
+    "CD1",
+    "CD2",
+    "Cm0",
+    "Cma",
+    "Cmq",
+    "Cmde",
+    "CYb",
+    "CYp",
+    "CYr",
+    "CYda",
+    "CYdr",
+    "Clb",
+    "Clp",
+    "Clr",
+    "Clda",
+    "Cldr",
+    "Cnb",
+    "Cnp",
+    "Cnr",
+    "Cnda",
+    "Cndr",
+    "de_limit",
+    "da_limit",
+    "dr_limit",
+)
 
 
 class ReceiverAeroModel(Protocol):
     """What a receiver model provides (drop-in replacement: table model, other aircraft)."""
 
-    def wrench(self, v_air_R: np.ndarray, omega_R: np.ndarray, rho: float,
-               controls: dict) -> tuple[np.ndarray, np.ndarray]:
+    def wrench(
+        self, v_air_R: np.ndarray, omega_R: np.ndarray, rho: float, controls: dict
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Force [N] and moment about the centre of mass [N m] in S_R, thrust included.
 
         v_air_R: velocity of the centre of mass relative to the air, S_R [m/s];
@@ -92,8 +124,15 @@ class StabilityDerivativeReceiver:
         self.a = aero
         self.sas = augmentation
         self.P = np.array([float(getattr(aero, k)) for k in _KEYS])
-        self.G = np.array([1.0 if augmentation.enabled else 0.0, augmentation.k_alpha,
-                           augmentation.k_q, augmentation.k_p, augmentation.k_r])
+        self.G = np.array(
+            [
+                1.0 if augmentation.enabled else 0.0,
+                augmentation.k_alpha,
+                augmentation.k_q,
+                augmentation.k_p,
+                augmentation.k_r,
+            ]
+        )
 
     def surface_commands(self, alpha, omega_R, V, controls):
         """Elevator, aileron, rudder [rad] after augmentation and position limits."""
@@ -110,8 +149,22 @@ class StabilityDerivativeReceiver:
     def wrench(self, v_air_R, omega_R, rho, controls):
         out = np.zeros(6)
         c = controls
-        receiver_kernel(float(v_air_R[0]), float(v_air_R[1]), float(v_air_R[2]),
-                        float(omega_R[0]), float(omega_R[1]), float(omega_R[2]), float(rho),
-                        float(c["elevator"]), float(c["aileron"]), float(c["rudder"]),
-                        float(c["thrust"]), float(c["alpha_ref"]), self.P, self.G, out, 0)
+        receiver_kernel(
+            float(v_air_R[0]),
+            float(v_air_R[1]),
+            float(v_air_R[2]),
+            float(omega_R[0]),
+            float(omega_R[1]),
+            float(omega_R[2]),
+            float(rho),
+            float(c["elevator"]),
+            float(c["aileron"]),
+            float(c["rudder"]),
+            float(c["thrust"]),
+            float(c["alpha_ref"]),
+            self.P,
+            self.G,
+            out,
+            0,
+        )
         return out[:3], out[3:]

@@ -14,8 +14,10 @@ import numpy as np
 
 
 def _best(plant, y, mode, inputs, number):
-    return min(timeit.repeat(lambda: plant.evaluate(0.0, y, mode, inputs), number=number,
-                             repeat=5)) / number
+    return (
+        min(timeit.repeat(lambda: plant.evaluate(0.0, y, mode, inputs), number=number, repeat=5))
+        / number
+    )
 
 
 def main():
@@ -34,8 +36,10 @@ def main():
     tr = trim(sp)
     d = derivation_timings()
     if d:
-        print(f"symbolic derivation + code generation: static {d[False]:.1f} s, "
-              f"moving {d[True]:.1f} s")
+        print(
+            f"symbolic derivation + code generation: static {d[False]:.1f} s, "
+            f"moving {d[True]:.1f} s"
+        )
     print(f"Kane backend construction (incl. derivation if not cached): {t_build:.1f} s")
     y = np.r_[tr.q, np.random.default_rng(0).normal(0, 0.02, 6)]
     for eb in ("static", "moving"):
@@ -43,8 +47,10 @@ def main():
         pp, pk = sp.plant, Plant(sp.model, aero=sp.aero, backend="kane")
         tp = _best(pp, y, mode, tr.inputs, 500)
         tk = _best(pk, y, mode, tr.inputs, 200)
-        print(f"right-hand side, EB {eb:6s}: Pinocchio {tp * 1e6:8.1f} us, "
-              f"Kane {tk * 1e6:8.1f} us  -> Pinocchio {tk / tp:5.1f}x faster")
+        print(
+            f"right-hand side, EB {eb:6s}: Pinocchio {tp * 1e6:8.1f} us, "
+            f"Kane {tk * 1e6:8.1f} us  -> Pinocchio {tk / tp:5.1f}x faster"
+        )
     del sk
 
 

@@ -44,8 +44,11 @@ class MujocoPeer:
         self.qadr = np.array([m.jnt_qposadr[names.index(n)] for n in boomdyn.COORDINATES])
         self.vadr = np.array([m.jnt_dofadr[names.index(n)] for n in boomdyn.COORDINATES])
         body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)  # noqa: E731
-        self.b_fb, self.b_eb, self.b_r = body("fixed_boom"), body("extension_boom"), body(
-            "receiver")
+        self.b_fb, self.b_eb, self.b_r = (
+            body("fixed_boom"),
+            body("extension_boom"),
+            body("receiver"),
+        )
         self.aero, self.inputs, self.fr = system.aero, inputs, system.model.friction
         self.f = [np.zeros(6) for _ in range(3)]
         self.buf = np.zeros(18)
@@ -65,11 +68,17 @@ class MujocoPeer:
         w_R, vN_R = self.vel[:3].copy(), self.vel[3:].copy()
         b, r, c, X = self.aero.boom, self.aero.receiver, self.inputs.receiver, self.aero._X
         X[0], X[1], X[2], X[3] = q[2], v[2], self.inputs.boom_elevator, self.inputs.boom_rudder
-        X[4], X[5], X[6], X[7], X[8] = (c["elevator"], c["aileron"], c["rudder"], c["thrust"],
-                                         c["alpha_ref"])
+        X[4], X[5], X[6], X[7], X[8] = (
+            c["elevator"],
+            c["aileron"],
+            c["rudder"],
+            c["thrust"],
+            c["alpha_ref"],
+        )
         f1, f2, f3 = self.f
-        _coupled_kernel(R_TB, w_B, R_TR, vN_R, w_R, X, b.P, b.xg, b.wg, r.P, r.G, self.buf,
-                        f1, f2, f3)
+        _coupled_kernel(
+            R_TB, w_B, R_TR, vN_R, w_R, X, b.P, b.xg, b.wg, r.P, r.G, self.buf, f1, f2, f3
+        )
         # joint-frame wrenches (moment about the body origin) -> world force/torque at the CoM
         d.xfrc_applied[:] = 0.0
         for bid, f, R in ((self.b_fb, f1, R_TB), (self.b_eb, f2, R_TB), (self.b_r, f3, R_TR)):
@@ -134,8 +143,10 @@ def main():
             break
         dt /= 2
     n_peer = 4 * int(round(scen.horizon / dt))
-    print(f"per right-hand side: MuJoCo peer {t_peer / n_peer * 1e6:.0f} us ({n_peer} calls), "
-          f"boomdyn {t_ours / ours.nfev * 1e6:.0f} us all-in ({ours.nfev} calls)")
+    print(
+        f"per right-hand side: MuJoCo peer {t_peer / n_peer * 1e6:.0f} us ({n_peer} calls), "
+        f"boomdyn {t_ours / ours.nfev * 1e6:.0f} us all-in ({ours.nfev} calls)"
+    )
     print(f"at matched accuracy boomdyn is {t_peer / t_ours:.1f}x faster than the MuJoCo peer")
 
 

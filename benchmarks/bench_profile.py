@@ -15,15 +15,22 @@ from boomdyn.trim import trim
 
 PARTS = [
     ("pinocchio (aba, rnea, FK, Minv)", lambda f, fn: "pinocchio" in fn or "pinocchio" in f),
-    ("aero kernels (numba)", lambda f, fn: "aerosource.py" in f and "kernel" in fn
-     or "CPUDispatcher" in fn),
+    (
+        "aero kernels (numba)",
+        lambda f, fn: "aerosource.py" in f and "kernel" in fn or "CPUDispatcher" in fn,
+    ),
     ("integrator (lean RK)", lambda f, fn: "integrators.py" in f),
-    ("plant + model glue", lambda f, fn: any(k in f for k in ("plant.py", "coupled.py",
-                                                              "aerosource.py"))),
-    ("events, controller, sampling", lambda f, fn: "simulate.py" in f and "_assemble" not in fn
-     or "alas.py" in f or "optimize" in f),
-    ("post-processing (loads per sample)", lambda f, fn: "_assemble" in fn
-     or "kinematics.py" in f),
+    (
+        "plant + model glue",
+        lambda f, fn: any(k in f for k in ("plant.py", "coupled.py", "aerosource.py")),
+    ),
+    (
+        "events, controller, sampling",
+        lambda f, fn: (
+            "simulate.py" in f and "_assemble" not in fn or "alas.py" in f or "optimize" in f
+        ),
+    ),
+    ("post-processing (loads per sample)", lambda f, fn: "_assemble" in fn or "kinematics.py" in f),
 ]
 
 
@@ -43,8 +50,9 @@ def summarize(stats, title):
         print(f"  {name:38s} {tt:7.3f} s {100 * tt / tot:5.1f} %")
     print(f"  {'numpy and the rest':38s} {other:7.3f} s {100 * other / tot:5.1f} %")
     print("  top functions by own time:")
-    for (f, line, fn), (_, nc, tt, _, _) in sorted(stats.stats.items(),
-                                                  key=lambda kv: -kv[1][2])[:8]:
+    for (f, line, fn), (_, nc, tt, _, _) in sorted(stats.stats.items(), key=lambda kv: -kv[1][2])[
+        :8
+    ]:
         short = f.split("/")[-1]
         print(f"    {tt:7.3f} s {nc:8d} calls  {short}:{line} {fn}")
 
@@ -61,17 +69,28 @@ def pinocchio_share(system, tr):
     y = np.r_[tr.q, np.full(6, 0.01)]
     qp, vp = m.to_pin(y[:6]), m.to_pin(y[6:])
     n = 20000
-    for name, fn in (("forwardKinematics", lambda: pin.forwardKinematics(m.model, m.data, qp, vp)),
-                     ("aba", lambda: pin.aba(m.model, m.data, qp, vp, m._zero6, m._fext)),
-                     ("computeMinverse", lambda: pin.computeMinverse(m.model, m.data, qp)),
-                     ("rnea", lambda: pin.rnea(m.model, m.data, qp, vp, vp, m._fext))):
+    for name, fn in (
+        ("forwardKinematics", lambda: pin.forwardKinematics(m.model, m.data, qp, vp)),
+        ("aba", lambda: pin.aba(m.model, m.data, qp, vp, m._zero6, m._fext)),
+        ("computeMinverse", lambda: pin.computeMinverse(m.model, m.data, qp)),
+        ("rnea", lambda: pin.rnea(m.model, m.data, qp, vp, vp, m._fext)),
+    ):
         t = min(timeit.repeat(fn, number=n, repeat=5)) / n * 1e6
         print(f"  pinocchio {name:18s} {t:5.2f} us per call")
     dy = np.empty(12)
-    t = min(timeit.repeat(lambda: system.plant.rhs(0.0, y, ("moving", 1.0), tr.inputs, dy),
-                          number=n, repeat=5)) / n * 1e6
-    print(f"  whole right-hand side (moving)  {t:5.2f} us per call: Pinocchio (FK + aba) is "
-          f"about a third of it, the rest Python glue and the aero kernel")
+    t = (
+        min(
+            timeit.repeat(
+                lambda: system.plant.rhs(0.0, y, ("moving", 1.0), tr.inputs, dy), number=n, repeat=5
+            )
+        )
+        / n
+        * 1e6
+    )
+    print(
+        f"  whole right-hand side (moving)  {t:5.2f} us per call: Pinocchio (FK + aba) is "
+        f"about a third of it, the rest Python glue and the aero kernel"
+    )
 
 
 def main():

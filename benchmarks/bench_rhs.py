@@ -34,21 +34,33 @@ def main():
     fext = pin.StdVec_Force()
     for _ in range(m.model.njoints):
         fext.append(pin.Force(rng.normal(0, 1e3, 6)))
-    applied = {b: (rng.normal(0, 1e3, 3), rng.normal(0, 1e3, 3))
-               for b in ("fixed_boom", "extension_boom", "receiver")}
+    applied = {
+        b: (rng.normal(0, 1e3, 3), rng.normal(0, 1e3, 3))
+        for b in ("fixed_boom", "extension_boom", "receiver")
+    }
     dy = np.empty(12)
     t_aba = best_us(lambda: pin.aba(m.model, m.data, qp, vp, tau, fext))
     rows = [
-        ("Plant.rhs, EB moving (integrator's call)",
-         best_us(lambda: plant.rhs(0.0, y, ("moving", 1.0), tr.inputs, dy))),
-        ("Plant.rhs, EB static (integrator's call)",
-         best_us(lambda: plant.rhs(0.0, y, ("static", 0.0), tr.inputs, dy))),
-        ("Plant.evaluate, EB moving (+ loads)",
-         best_us(lambda: plant.evaluate(0.0, y, ("moving", 1.0), tr.inputs))),
-        ("forward_dynamics moving, 3 applied wrenches",
-         best_us(lambda: m.forward_dynamics(q, v, "moving", applied, direction=1.0))),
-        ("forward_dynamics static, 3 applied wrenches",
-         best_us(lambda: m.forward_dynamics(q, v, "static", applied))),
+        (
+            "Plant.rhs, EB moving (integrator's call)",
+            best_us(lambda: plant.rhs(0.0, y, ("moving", 1.0), tr.inputs, dy)),
+        ),
+        (
+            "Plant.rhs, EB static (integrator's call)",
+            best_us(lambda: plant.rhs(0.0, y, ("static", 0.0), tr.inputs, dy)),
+        ),
+        (
+            "Plant.evaluate, EB moving (+ loads)",
+            best_us(lambda: plant.evaluate(0.0, y, ("moving", 1.0), tr.inputs)),
+        ),
+        (
+            "forward_dynamics moving, 3 applied wrenches",
+            best_us(lambda: m.forward_dynamics(q, v, "moving", applied, direction=1.0)),
+        ),
+        (
+            "forward_dynamics static, 3 applied wrenches",
+            best_us(lambda: m.forward_dynamics(q, v, "static", applied)),
+        ),
     ]
     print(f"{'bare pin.aba (with fext)':46s}: {t_aba:8.2f} us    1.0x")
     for name, t in rows:

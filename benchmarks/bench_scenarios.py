@@ -43,8 +43,10 @@ def main():
     for name in builtin_names():  # warm-up: numba kernels loaded or compiled
         run_case(system, tr, load_scenario(name), load_scenario(name).cases[0])
         break
-    print(f"{'case':24s} {'status':10s} {'sim s':>6s} {'wall s':>7s} {'x real time':>11s} "
-          f"{'rhs calls':>9s} {'end err':>9s}")
+    print(
+        f"{'case':24s} {'status':10s} {'sim s':>6s} {'wall s':>7s} {'x real time':>11s} "
+        f"{'rhs calls':>9s} {'end err':>9s}"
+    )
     worst_speed, worst_err = np.inf, 0.0
     for name in builtin_names():
         scen = load_scenario(name)
@@ -56,8 +58,10 @@ def main():
             err = end_error(r, ref)
             sim = float(r.t[-1])
             worst_speed, worst_err = min(worst_speed, sim / wall), max(worst_err, err)
-            print(f"{name + '/' + case.name:24s} {r.status:10s} {sim:6.1f} {wall:7.3f} "
-                  f"{sim / wall:11.0f} {r.nfev:9d} {err:9.1e}")
+            print(
+                f"{name + '/' + case.name:24s} {r.status:10s} {sim:6.1f} {wall:7.3f} "
+                f"{sim / wall:11.0f} {r.nfev:9d} {err:9.1e}"
+            )
     print(f"slowest: {worst_speed:.0f}x real time; largest end-state error {worst_err:.1e}")
     # integrator choice on the controlled case (backs the 'auto' default)
     scen = load_scenario("fig7")
@@ -73,15 +77,24 @@ def main():
     for method in ("DOP853", "RK45"):
         for tol in (1e-9, 1e-7):
             t0 = time.perf_counter()
-            r = simulate(system.plant, y0, scen.horizon, inputs=case_inputs(tr, case),
-                         envelope=system.config.envelope,
-                         options=SimOptions(rtol=tol, atol=tol, method=method),
-                         controller=load_alas(),
-                         surface_limits=((ba.elevator.limit, ba.elevator.rate_limit),
-                                         (ba.rudder.limit, ba.rudder.rate_limit)))
+            r = simulate(
+                system.plant,
+                y0,
+                scen.horizon,
+                inputs=case_inputs(tr, case),
+                envelope=system.config.envelope,
+                options=SimOptions(rtol=tol, atol=tol, method=method),
+                controller=load_alas(),
+                surface_limits=(
+                    (ba.elevator.limit, ba.elevator.rate_limit),
+                    (ba.rudder.limit, ba.rudder.rate_limit),
+                ),
+            )
             wall = time.perf_counter() - t0
-            print(f"  {method:6s} rtol {tol:.0e}: {r.t[-1] / wall:5.0f}x real time, "
-                  f"{r.nfev:6d} rhs calls, end error {end_error(r, ref):.1e}")
+            print(
+                f"  {method:6s} rtol {tol:.0e}: {r.t[-1] / wall:5.0f}x real time, "
+                f"{r.nfev:6d} rhs calls, end error {end_error(r, ref):.1e}"
+            )
 
 
 if __name__ == "__main__":

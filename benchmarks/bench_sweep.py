@@ -24,15 +24,30 @@ def main():
         out = {}
         for w in (1, 2):
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "boomdyn.cli", "sweep", str(f), "--out",
-                            str(Path(d) / f"w{w}"), "--workers", str(w)], check=True,
-                           capture_output=True)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "boomdyn.cli",
+                    "sweep",
+                    str(f),
+                    "--out",
+                    str(Path(d) / f"w{w}"),
+                    "--workers",
+                    str(w),
+                ],
+                check=True,
+                capture_output=True,
+            )
             out[w] = time.perf_counter() - t0
             n = 120
-            print(f"workers {w}: {n} cases x 20 s in {out[w]:5.2f} s wall -> "
-                  f"{n / out[w]:5.1f} cases/s, {n * 20.0 / out[w]:6.0f}x real time overall")
-        same = (Path(d) / "w1" / "sweep.csv").read_bytes() == (Path(d) / "w2" /
-                                                               "sweep.csv").read_bytes()
+            print(
+                f"workers {w}: {n} cases x 20 s in {out[w]:5.2f} s wall -> "
+                f"{n / out[w]:5.1f} cases/s, {n * 20.0 / out[w]:6.0f}x real time overall"
+            )
+        same = (Path(d) / "w1" / "sweep.csv").read_bytes() == (
+            Path(d) / "w2" / "sweep.csv"
+        ).read_bytes()
         print(f"speed-up with 2 workers: {out[1] / out[2]:.2f}x; summaries byte-identical: {same}")
 
 

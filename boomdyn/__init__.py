@@ -9,6 +9,15 @@ from .errors import BoomdynError, ConfigError, TrimError
 from .kinematics import COORDINATES
 from .params import Config, load_config
 
-__all__ = ["COORDINATES", "BodyKinematics", "BoomdynError", "Config", "ConfigError",
-           "CoupledModel", "DynamicsOutput", "TrimError", "load_config"]
+__all__ = [
+    "COORDINATES",
+    "BodyKinematics",
+    "BoomdynError",
+    "Config",
+    "ConfigError",
+    "CoupledModel",
+    "DynamicsOutput",
+    "TrimError",
+    "load_config",
+]
 __version__ = "0.1.0"

@@ -29,14 +29,24 @@ def _coupled_kernel(R_TB, w_B, R_TR, vN_R, w_R, X, PB, xg, wg, PR, GR, buf, f1, 
     X = (l, u6, de_b, dr_b, de, da, dr, thrust, alpha_ref, V, rho, L_FB, lever x, y, z, kn, ka);
     the free stream is (-V, 0, 0) in S_T.
     """
-    l, u6, de_b, dr_b, de, da, dr, thrust, alpha_ref = X[0], X[1], X[2], X[3], X[4], X[5], \
-        X[6], X[7], X[8]
+    l, u6, de_b, dr_b, de, da, dr, thrust, alpha_ref = (
+        X[0],
+        X[1],
+        X[2],
+        X[3],
+        X[4],
+        X[5],
+        X[6],
+        X[7],
+        X[8],
+    )
     V, rho, L_FB, kn, ka = X[9], X[10], X[11], X[15], X[16]
     f1l, f1a, f2l, f2a, f3l, f3a = f1[0:3], f1[3:6], f2[0:3], f2[3:6], f3[0:3], f3[3:6]
     # air velocity in S_B: R_TB^T (-V, 0, 0)
     vwx, vwy, vwz = -V * R_TB[0, 0], -V * R_TB[0, 1], -V * R_TB[0, 2]
-    boom_kernel(w_B[1], w_B[2], vwx, vwy, vwz, L_FB, l, u6, rho, de_b, dr_b, kn, ka, PB, xg, wg,
-                buf)
+    boom_kernel(
+        w_B[1], w_B[2], vwx, vwy, vwz, L_FB, l, u6, rho, de_b, dr_b, kn, ka, PB, xg, wg, buf
+    )
     for k in range(3):
         f1l[k] = buf[k]
         f1a[k] = buf[3 + k]
@@ -50,8 +60,9 @@ def _coupled_kernel(R_TB, w_B, R_TR, vN_R, w_R, X, PB, xg, wg, PR, GR, buf, f1, 
     u = vN_R[0] + w_R[1] * rz - w_R[2] * ry + V * R_TR[0, 0]
     v = vN_R[1] + w_R[2] * rx - w_R[0] * rz + V * R_TR[0, 1]
     w = vN_R[2] + w_R[0] * ry - w_R[1] * rx + V * R_TR[0, 2]
-    receiver_kernel(u, v, w, w_R[0], w_R[1], w_R[2], rho, de, da, dr, thrust, alpha_ref, PR, GR,
-                    buf, 12)
+    receiver_kernel(
+        u, v, w, w_R[0], w_R[1], w_R[2], rho, de, da, dr, thrust, alpha_ref, PR, GR, buf, 12
+    )
     Fx, Fy, Fz = buf[12], buf[13], buf[14]
     f3l[0], f3l[1], f3l[2] = Fx, Fy, Fz
     f3a[0] = buf[15] + ry * Fz - rz * Fy
@@ -79,14 +90,14 @@ class AeroSource:
         self.L_FB = geometry.L_FB
         self.p_NR_R = np.array(geometry.p_NR_R)
         self.boom = BoomAerodynamics(config.boom_aero, geometry.L_FB, config.boom_aero.n_points)
-        self.receiver = receiver_model or StabilityDerivativeReceiver(config.receiver_aero,
-                                                                      config.augmentation)
+        self.receiver = receiver_model or StabilityDerivativeReceiver(
+            config.receiver_aero, config.augmentation
+        )
         self._fused = isinstance(self.receiver, StabilityDerivativeReceiver)
         self._buf = np.zeros(18)
         self._X = np.zeros(17)
         self._rec_packed = None  # the receiver-controls dict last packed into _X
-        self._X[9:17] = [self.speed, self.rho, self.L_FB, *self.p_NR_R, self.boom.kn,
-                         self.boom.ka]
+        self._X[9:17] = [self.speed, self.rho, self.L_FB, *self.p_NR_R, self.boom.kn, self.boom.ka]
 
     def receiver_air_velocity_R(self, kin: BodyKinematics) -> np.ndarray:
         """Receiver centre of mass velocity relative to the air, S_R [m/s]."""
@@ -95,16 +106,19 @@ class AeroSource:
     def wrenches_local(self, kin: BodyKinematics, inputs):
         """[(F, M)] for fixed boom, extension boom, receiver in their joint frames [N, N m]."""
         vw_B = kin.R_TB.T @ self.vw_T
-        F1, M1, F2, M2 = self.boom.wrenches(kin.omega_TB_B, vw_B, kin.l, kin.u6, self.rho,
-                                            inputs.boom_elevator, inputs.boom_rudder)
+        F1, M1, F2, M2 = self.boom.wrenches(
+            kin.omega_TB_B, vw_B, kin.l, kin.u6, self.rho, inputs.boom_elevator, inputs.boom_rudder
+        )
         Lt = self.L_FB + kin.l
         # EB joint frame: origin at the nozzle, axes S_B; M_N = M_P + (Lt x_B) x F
         M2 = M2 + np.array([0.0, -Lt * F2[2], Lt * F2[1]])
-        F3, M3 = self.receiver.wrench(self.receiver_air_velocity_R(kin), kin.omega_TR_R,
-                                      self.rho, inputs.receiver)
+        F3, M3 = self.receiver.wrench(
+            self.receiver_air_velocity_R(kin), kin.omega_TR_R, self.rho, inputs.receiver
+        )
         r = self.p_NR_R
-        M3 = M3 + np.array([r[1] * F3[2] - r[2] * F3[1], r[2] * F3[0] - r[0] * F3[2],
-                            r[0] * F3[1] - r[1] * F3[0]])
+        M3 = M3 + np.array(
+            [r[1] * F3[2] - r[2] * F3[1], r[2] * F3[0] - r[0] * F3[2], r[0] * F3[1] - r[1] * F3[0]]
+        )
         return (F1, M1), (F2, M2), (F3, M3)
 
     def fill_fext(self, model, l: float, u6: float, inputs) -> None:
@@ -120,5 +134,20 @@ class AeroSource:
             X[7], X[8] = c["thrust"], c["alpha_ref"]
             self._rec_packed = c
         f1, f2, f3 = model.v_fext6
-        _coupled_kernel(model.v_R_fb, model.v_w_fb, model.v_R_r, model.v_vN_r, model.v_w_r, X,
-                        b.P, b.xg, b.wg, r.P, r.G, self._buf, f1, f2, f3)
+        _coupled_kernel(
+            model.v_R_fb,
+            model.v_w_fb,
+            model.v_R_r,
+            model.v_vN_r,
+            model.v_w_r,
+            X,
+            b.P,
+            b.xg,
+            b.wg,
+            r.P,
+            r.G,
+            self._buf,
+            f1,
+            f2,
+            f3,
+        )

@@ -70,8 +70,10 @@ class FuzzyALAS:
 
     def rates(self, t, fy, fz, elevator, rudder):
         """(elevator rate, rudder rate) [rad/s] for nozzle loads fy, fz [N]."""
-        return (self.max_rate * self.elevator.infer(fz / self.load_scale),
-                self.max_rate * self.rudder.infer(fy / self.load_scale))
+        return (
+            self.max_rate * self.elevator.infer(fz / self.load_scale),
+            self.max_rate * self.rudder.infer(fy / self.load_scale),
+        )
 
 
 def default_alas_path() -> Path:
@@ -102,12 +104,18 @@ def load_alas(path=None, rate_limits=None) -> FuzzyALAS:
 
     dt, scale, rate = pos("sample_time_s"), pos("load_scale_N"), pos("max_rate_deg_s") * DEG
     if rate_limits is not None and rate > min(rate_limits) * (1 + 1e-12):
-        raise ConfigError(src, "max_rate_deg_s", f"exceeds the surface rate limit "
-                                                 f"{min(rate_limits) / DEG:g} deg/s")
+        raise ConfigError(
+            src,
+            "max_rate_deg_s",
+            f"exceeds the surface rate limit {min(rate_limits) / DEG:g} deg/s",
+        )
     sets = {}
     for name, tri in d["sets"].items():
-        if (not isinstance(tri, list) or len(tri) != 3
-                or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in tri)):
+        if (
+            not isinstance(tri, list)
+            or len(tri) != 3
+            or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in tri)
+        ):
             raise ConfigError(src, f"sets.{name}", "expected [left, peak, right] numbers")
         a, b, c = (float(x) for x in tri)
         if not (a <= b <= c) or a == c:
@@ -132,5 +140,6 @@ def load_alas(path=None, rate_limits=None) -> FuzzyALAS:
     extra = set(d["rules"]) - {"elevator", "rudder"}
     if extra:
         raise ConfigError(src, f"rules.{sorted(extra)[0]}", "unknown channel")
-    return FuzzyALAS(dt=dt, load_scale=scale, max_rate=rate, elevator=chans["elevator"],
-                     rudder=chans["rudder"])
+    return FuzzyALAS(
+        dt=dt, load_scale=scale, max_rate=rate, elevator=chans["elevator"], rudder=chans["rudder"]
+    )

@@ -61,9 +61,12 @@ def compare(n_states: int = 200, seed: int = 20170201, config=None, urdf=None) -
                 y = np.r_[q, v]
                 a = pp.evaluate(0.0, y, (eb, s), inp)
                 b = pk.evaluate(0.0, y, (eb, s), inp)
-                for name, x1, x2 in (("accelerations", a.qdd, b.qdd),
-                                     ("nozzle loads", a.nozzle_load_B, b.nozzle_load_B),
-                                     ("F12", a.f12_B, b.f12_B), ("F12x", a.f12x, b.f12x)):
+                for name, x1, x2 in (
+                    ("accelerations", a.qdd, b.qdd),
+                    ("nozzle loads", a.nozzle_load_B, b.nozzle_load_B),
+                    ("F12", a.f12_B, b.f12_B),
+                    ("F12x", a.f12x, b.f12x),
+                ):
                     key = (name, eb, "aero on" if aero else "aero off")
                     worst[key] = max(worst.get(key, 0.0), _rel(x1, x2))
     return worst
@@ -104,6 +107,8 @@ def cmd_check(args) -> int:
     for (name, eb, aero), w in worst.items():
         flag = "ok  " if w <= args.tol else "FAIL"
         bad |= w > args.tol
-        print(f"{flag} {name:14s} EB {eb:7s} {aero:9s} {args.states} states  worst relative "
-              f"disagreement {w:.3e}")
+        print(
+            f"{flag} {name:14s} EB {eb:7s} {aero:9s} {args.states} states  worst relative "
+            f"disagreement {w:.3e}"
+        )
     return 1 if bad else 0

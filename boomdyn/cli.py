@@ -36,14 +36,25 @@ def _condition_overrides(args, system):
     from .params import FlightCondition, ReceiverPosition, build_dataclass
 
     f, r = system.config.flight, system.config.receiver_position
-    flight = build_dataclass(FlightCondition, dict(
-        altitude_m=args.altitude_m if args.altitude_m is not None else f.altitude,
-        mach=args.mach if args.mach is not None else f.mach), "<command line>", "flight.")
-    rp = build_dataclass(ReceiverPosition, dict(
-        x_m=args.receiver_x_m if args.receiver_x_m is not None else r.x,
-        y_m=args.receiver_y_m if args.receiver_y_m is not None else r.y,
-        z_m=args.receiver_z_m if args.receiver_z_m is not None else r.z),
-        "<command line>", "receiver_position.")
+    flight = build_dataclass(
+        FlightCondition,
+        dict(
+            altitude_m=args.altitude_m if args.altitude_m is not None else f.altitude,
+            mach=args.mach if args.mach is not None else f.mach,
+        ),
+        "<command line>",
+        "flight.",
+    )
+    rp = build_dataclass(
+        ReceiverPosition,
+        dict(
+            x_m=args.receiver_x_m if args.receiver_x_m is not None else r.x,
+            y_m=args.receiver_y_m if args.receiver_y_m is not None else r.y,
+            z_m=args.receiver_z_m if args.receiver_z_m is not None else r.z,
+        ),
+        "<command line>",
+        "receiver_position.",
+    )
     return flight, rp
 
 
@@ -100,20 +111,31 @@ def cmd_modes(args) -> int:
         out = []
         for lin in lins:
             for m in lin.modes:
-                out.append(dict(linearization=lin.label, real=m.eigenvalue.real,
-                                imag=m.eigenvalue.imag, frequency_rad_s=m.frequency,
-                                damping=m.damping,
-                                time_to_double_or_half_s=m.time_to_double_or_half,
-                                stable=m.stable, dominant=list(m.dominant),
-                                name=m.name or classify_coupled(m)))
+                out.append(
+                    dict(
+                        linearization=lin.label,
+                        real=m.eigenvalue.real,
+                        imag=m.eigenvalue.imag,
+                        frequency_rad_s=m.frequency,
+                        damping=m.damping,
+                        time_to_double_or_half_s=m.time_to_double_or_half,
+                        stable=m.stable,
+                        dominant=list(m.dominant),
+                        name=m.name or classify_coupled(m),
+                    )
+                )
         print(json.dumps(out, indent=2))
         return 0
-    print(f"trim: theta {tr.q[1] / DEG:.2f} deg, theta_t {tr.q[4] / DEG:.2f} deg, "
-          f"l {tr.q[2]:.3f} m, F12x {tr.f12x:.0f} N")
+    print(
+        f"trim: theta {tr.q[1] / DEG:.2f} deg, theta_t {tr.q[4] / DEG:.2f} deg, "
+        f"l {tr.q[2]:.3f} m, F12x {tr.f12x:.0f} N"
+    )
     for lin in lins:
         print(f"\n== {lin.label}")
-        print("   eigenvalue [1/s]       natural freq.     damping     time to double/half      "
-              "dominant coordinates")
+        print(
+            "   eigenvalue [1/s]       natural freq.     damping     time to double/half      "
+            "dominant coordinates"
+        )
         for m in lin.modes:
             if not m.name:
                 m.name = classify_coupled(m)
@@ -136,12 +158,13 @@ def cmd_view(args) -> int:
     try:
         from viewer.replay import replay  # the optional extra, imported only here
     except ImportError as exc:
-        print(f"boomdyn view needs the viewer extra (pip install 'boomdyn[viewer]'): {exc}",
-              file=sys.stderr)
+        print(
+            f"boomdyn view needs the viewer extra (pip install 'boomdyn[viewer]'): {exc}",
+            file=sys.stderr,
+        )
         return 2
     try:
-        return replay(args.result, speed=args.speed, html=args.html, hold=args.hold,
-                      urdf=args.urdf)
+        return replay(args.result, speed=args.speed, html=args.html, hold=args.hold, urdf=args.urdf)
     except ValueError as exc:
         raise ConfigError(args.result, "<csv>", str(exc)) from None
 
@@ -173,8 +196,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hold", type=float, help="serve for this many seconds, then stop")
     p.add_argument("--urdf", metavar="FILE", help="URDF of the system (default: packaged)")
     p.set_defaults(func=cmd_view)
-    for name, mod in (("check", "check"), ("scenarios", "study"), ("run", "study"),
-                      ("study", "study"), ("sweep", "sweep")):
+    for name, mod in (
+        ("check", "check"),
+        ("scenarios", "study"),
+        ("run", "study"),
+        ("study", "study"),
+        ("sweep", "sweep"),
+    ):
         module = __import__(f"boomdyn.{mod}", fromlist=["register"])  # core: must import
         getattr(module, f"register_{name}")(sub, _add_common)
     return ap
@@ -206,8 +234,11 @@ def main(argv=None) -> int:
     except (ArithmeticError, np.linalg.LinAlgError) as exc:  # a case the validation missed
         if os.environ.get("BOOMDYN_TRACEBACK"):
             raise
-        print(f"boomdyn: numerical failure: {type(exc).__name__}: {exc} (set BOOMDYN_TRACEBACK=1 "
-              "for the traceback, and please report the input)", file=sys.stderr)
+        print(
+            f"boomdyn: numerical failure: {type(exc).__name__}: {exc} (set BOOMDYN_TRACEBACK=1 "
+            "for the traceback, and please report the input)",
+            file=sys.stderr,
+        )
         return 1
 
 

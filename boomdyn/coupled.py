@@ -108,8 +108,9 @@ def _to_local(R, lever, F, M, vec):
 
 
 def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 class CoupledModel:
@@ -136,8 +137,9 @@ class CoupledModel:
         self._fext = pin.StdVec_Force()
         for _ in range(self.model.njoints):
             self._fext.append(pin.Force.Zero())
-        self._levers = [np.array(self.model.inertias[j].lever) for j in (self.j_fb, self.j_eb,
-                                                                         self.j_r)]
+        self._levers = [
+            np.array(self.model.inertias[j].lever) for j in (self.j_fb, self.j_eb, self.j_r)
+        ]
         self._zero6 = np.zeros(6)
         self._tau = np.zeros(6)
         self._bind_views()
@@ -205,10 +207,15 @@ class CoupledModel:
         lever = self._levers[2]
         R_r, w_r = self.v_R_r.copy(), self.v_w_r.copy()
         return BodyKinematics(
-            R_TB=self.v_R_fb.copy(), omega_TB_B=self.v_w_fb.copy(),
-            l=l, u6=u6, R_TR=R_r,
-            p_TR_T=self.v_p_r + R_r @ lever, v_TR_R=self.v_vN_r + _cross(w_r, lever),
-            omega_TR_R=w_r)
+            R_TB=self.v_R_fb.copy(),
+            omega_TB_B=self.v_w_fb.copy(),
+            l=l,
+            u6=u6,
+            R_TR=R_r,
+            p_TR_T=self.v_p_r + R_r @ lever,
+            v_TR_R=self.v_vN_r + _cross(w_r, lever),
+            omega_TR_R=w_r,
+        )
 
     # ------------------------------------------------------------------ dynamics
     def friction_force_l(self, u6: float, direction: float) -> float:
@@ -229,8 +236,13 @@ class CoupledModel:
                 vec[:] = 0.0
                 continue
             F_T, M_T = applied[body]
-            _to_local(rots[k], self._levers[k], np.asarray(F_T, dtype=float),
-                      np.asarray(M_T, dtype=float), vec)
+            _to_local(
+                rots[k],
+                self._levers[k],
+                np.asarray(F_T, dtype=float),
+                np.asarray(M_T, dtype=float),
+                vec,
+            )
         if applied is not None and len(applied) > sum(b in applied for b in BODIES):
             bad = next(b for b in applied if b not in BODIES)
             raise KeyError(f"applied: unknown body {bad!r} (known: {', '.join(BODIES)})")
@@ -276,8 +288,9 @@ class CoupledModel:
         out = self.forward_dynamics(q, v, "static", applied)
         return 1.0 if out.f12x >= 0.0 else -1.0
 
-    def forward_dynamics(self, q, v, eb_state: str = "moving", applied=None,
-                         direction: float | None = None) -> DynamicsOutput:
+    def forward_dynamics(
+        self, q, v, eb_state: str = "moving", applied=None, direction: float | None = None
+    ) -> DynamicsOutput:
         """Accelerations, nozzle loads and F12 of the coupled system.
 
         Parameters
@@ -302,8 +315,9 @@ class CoupledModel:
         self._set_fext_T(applied)
         a = self._solve(qp, vp, eb_state, direction or 0.0)
         nl, f12 = self._loads()
-        return DynamicsOutput(qdd=self.from_pin(a), nozzle_load_B=nl, f12_B=f12,
-                              f12x=float(f12[0]), eb_state=eb_state)
+        return DynamicsOutput(
+            qdd=self.from_pin(a), nozzle_load_B=nl, f12_B=f12, f12x=float(f12[0]), eb_state=eb_state
+        )
 
     # ------------------------------------------------------------------ invariants
     def energy(self, q, v) -> float:

@@ -23,7 +23,8 @@ def disturbed_state(geometry, q_trim, dp_T=(0.0, 0.0, 0.0), dv_T=(0.0, 0.0, 0.0)
     [m/s], both in S_T ("vertical down" +z_T, "lateral right" +y_T, "forward" +x_T)."""
     g = geometry
     p, R_TR = receiver_pose_T(q_trim, g.p_TP_T, g.L_FB, g.p_NR_R)
-    q = coordinates_from_receiver_pose(p + np.asarray(dp_T, float), R_TR, g.p_TP_T, g.L_FB,
-                                       g.p_NR_R)
+    q = coordinates_from_receiver_pose(
+        p + np.asarray(dp_T, float), R_TR, g.p_TP_T, g.L_FB, g.p_NR_R
+    )
     v = qdot_from_receiver_velocity(q, np.asarray(dv_T, float), np.zeros(3), g.L_FB, g.p_NR_R)
     return np.r_[q, v]

@@ -111,8 +111,8 @@ class Dop853:
         self.C = np.ascontiguousarray(_C.C[: self.n_stages])
         self.E3, self.E5 = np.ascontiguousarray(_C.E3), np.ascontiguousarray(_C.E5)
         self.D = np.ascontiguousarray(_C.D)
-        self.A_EXTRA = np.ascontiguousarray(_C.A[self.n_stages + 1:])
-        self.C_EXTRA = np.ascontiguousarray(_C.C[self.n_stages + 1:])
+        self.A_EXTRA = np.ascontiguousarray(_C.A[self.n_stages + 1 :])
+        self.C_EXTRA = np.ascontiguousarray(_C.C[self.n_stages + 1 :])
         n = len(y0)
         self.K_ext = np.empty((_C.N_STAGES_EXTENDED, n))
         self.K = self.K_ext[: self.n_stages + 1]
@@ -129,8 +129,18 @@ class Dop853:
         self.y_old = None
         self.f = np.array(f0, float) if f0 is not None else self.fun(self.t, self.y)
         if first_step is None:
-            self.h_abs = _select_initial_step(self.fun, self.t, self.y, t_bound, np.inf, self.f,
-                                              1.0, self._order, self.rtol, self.atol)
+            self.h_abs = _select_initial_step(
+                self.fun,
+                self.t,
+                self.y,
+                t_bound,
+                np.inf,
+                self.f,
+                1.0,
+                self._order,
+                self.rtol,
+                self.atol,
+            )
         else:
             self.h_abs = float(first_step)
         self.h_previous = None
@@ -160,8 +170,10 @@ class Dop853:
         while True:
             if h_abs < min_step:
                 self.status = "failed"
-                return (f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s "
-                        f"(a singularity or a discontinuity the solver cannot pass)")
+                return (
+                    f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s "
+                    f"(a singularity or a discontinuity the solver cannot pass)"
+                )
             t_new = min(t + h_abs, self.t_bound)
             h = t_new - t
             h_abs = abs(h)
@@ -174,11 +186,16 @@ class Dop853:
                     rejected = True
                     continue
                 self.status = "failed"
-                return (f"non-finite right-hand side at t = {t:.9g} s (within {h_abs:.1e} s "
-                        f"of the last accepted state)")
+                return (
+                    f"non-finite right-hand side at t = {t:.9g} s (within {h_abs:.1e} s "
+                    f"of the last accepted state)"
+                )
             if err < 1:
-                factor = MAX_FACTOR if err == 0 else min(MAX_FACTOR,
-                                                         SAFETY * err ** (-1 / (self._order + 1)))
+                factor = (
+                    MAX_FACTOR
+                    if err == 0
+                    else min(MAX_FACTOR, SAFETY * err ** (-1 / (self._order + 1)))
+                )
                 if rejected:
                     factor = min(1.0, factor)
                 h_abs *= factor

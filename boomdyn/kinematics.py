@@ -60,14 +60,16 @@ def u_from_qdot(q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
     _, th, _, _, tht, pht = q
     dphi, dth, dl, dpsit, dtht, dpht = qdot
     sp, cp = math.sin(pht), math.cos(pht)
-    return np.array([
-        dth,
-        dphi * math.sin(th),
-        dpht - dpsit * math.sin(tht),
-        dtht * cp + dpsit * sp * math.cos(tht),
-        -dtht * sp + dpsit * cp * math.cos(tht),
-        dl,
-    ])
+    return np.array(
+        [
+            dth,
+            dphi * math.sin(th),
+            dpht - dpsit * math.sin(tht),
+            dtht * cp + dpsit * sp * math.cos(tht),
+            -dtht * sp + dpsit * cp * math.cos(tht),
+            dl,
+        ]
+    )
 
 
 def u_from_qdot_many(Q: np.ndarray, V: np.ndarray) -> np.ndarray:
@@ -75,9 +77,16 @@ def u_from_qdot_many(Q: np.ndarray, V: np.ndarray) -> np.ndarray:
     th, tht, pht = Q[:, I_THETA], Q[:, I_THETA_T], Q[:, I_PHI_T]
     dphi, dth, dl, dpsit, dtht, dpht = V.T
     sp, cp = np.sin(pht), np.cos(pht)
-    return np.column_stack([dth, dphi * np.sin(th), dpht - dpsit * np.sin(tht),
-                            dtht * cp + dpsit * sp * np.cos(tht),
-                            -dtht * sp + dpsit * cp * np.cos(tht), dl])
+    return np.column_stack(
+        [
+            dth,
+            dphi * np.sin(th),
+            dpht - dpsit * np.sin(tht),
+            dtht * cp + dpsit * sp * np.cos(tht),
+            -dtht * sp + dpsit * cp * np.cos(tht),
+            dl,
+        ]
+    )
 
 
 def qdot_from_u(q: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -73,8 +73,12 @@ class MultibodyModel:
 _URDF_NUMBERS = {
     "origin": {"xyz": (3, "finite", False), "rpy": (3, "finite", False)},
     "axis": {"xyz": (3, "nonzero", True)},
-    "limit": {"lower": (1, "finite", False), "upper": (1, "finite", False),
-              "effort": (1, "nonnegative", False), "velocity": (1, "nonnegative", False)},
+    "limit": {
+        "lower": (1, "finite", False),
+        "upper": (1, "finite", False),
+        "effort": (1, "nonnegative", False),
+        "velocity": (1, "nonnegative", False),
+    },
     "mass": {"value": (1, "nonnegative", True)},
     "inertia": {k: (1, "finite", True) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
     "cylinder": {"radius": (1, "positive", True), "length": (1, "positive", True)},
@@ -105,8 +109,12 @@ def _check_numbers(el, path: str, source: str) -> None:
         except ValueError:
             vals = None
         ok, what = _RULES[rule]
-        if vals is None or len(vals) != n or not all(math.isfinite(x) for x in vals) \
-                or not ok(vals):
+        if (
+            vals is None
+            or len(vals) != n
+            or not all(math.isfinite(x) for x in vals)
+            or not ok(vals)
+        ):
             count = "1 number" if n == 1 else f"{n} numbers"
             raise ConfigError(source, key, f"expected {count} ({what}), got {raw!r}")
     seen: dict = {}
@@ -114,9 +122,12 @@ def _check_numbers(el, path: str, source: str) -> None:
         if not isinstance(child.tag, str):
             continue  # comments
         k = seen[child.tag] = seen.get(child.tag, -1) + 1
-        _check_numbers(child, f"{path}.{child.tag}" + (f"[{k}]" if child.tag == "visual"
-                                                       or child.tag == "collision" else ""),
-                       source)
+        _check_numbers(
+            child,
+            f"{path}.{child.tag}"
+            + (f"[{k}]" if child.tag == "visual" or child.tag == "collision" else ""),
+            source,
+        )
 
 
 def _validate_urdf_xml(text: str, source: str) -> None:
@@ -135,13 +146,17 @@ def _validate_urdf_xml(text: str, source: str) -> None:
             try:
                 lo, hi = float(lim.get("lower", "nan")), float(lim.get("upper", "nan"))
             except ValueError:
-                raise ConfigError(source, f"joint[{name}].limit", "lower/upper are not numbers") \
-                    from None
+                raise ConfigError(
+                    source, f"joint[{name}].limit", "lower/upper are not numbers"
+                ) from None
             if not (np.isfinite(lo) and np.isfinite(hi)):
                 raise ConfigError(source, f"joint[{name}].limit", "needs finite lower and upper")
             if lo >= hi:
-                raise ConfigError(source, f"joint[{name}].limit",
-                                  f"lower {lo:g} must be below upper {hi:g} (wrong order)")
+                raise ConfigError(
+                    source,
+                    f"joint[{name}].limit",
+                    f"lower {lo:g} must be below upper {hi:g} (wrong order)",
+                )
         for tag, attr in (("origin", "xyz"), ("origin", "rpy"), ("axis", "xyz")):
             el = joint.find(tag)
             if el is None or el.get(attr) is None:
@@ -151,8 +166,11 @@ def _validate_urdf_xml(text: str, source: str) -> None:
             except ValueError:
                 vals = []
             if len(vals) != 3 or not np.all(np.isfinite(vals)):
-                raise ConfigError(source, f"joint[{name}].{tag}.{attr}",
-                                  f"expected 3 finite numbers, got {el.get(attr)!r}")
+                raise ConfigError(
+                    source,
+                    f"joint[{name}].{tag}.{attr}",
+                    f"expected 3 finite numbers, got {el.get(attr)!r}",
+                )
             if tag == "axis" and not any(vals):
                 raise ConfigError(source, f"joint[{name}].axis", "zero axis")
     for link in root.findall("link"):
@@ -169,29 +187,44 @@ def _validate_urdf_xml(text: str, source: str) -> None:
             keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
             vals = {k: float(i_el.get(k, "nan")) for k in keys}
         except (TypeError, ValueError):
-            raise ConfigError(source, f"link[{name}].inertial", "mass or inertia is not a number") \
-                from None
+            raise ConfigError(
+                source, f"link[{name}].inertial", "mass or inertia is not a number"
+            ) from None
         if not np.isfinite(m) or m < 0.0 or (m == 0.0 and name in BODIES):
-            raise ConfigError(source, f"link[{name}].mass", f"must be a positive finite number, "
-                                                            f"got {m_el.get('value')!r}")
+            raise ConfigError(
+                source,
+                f"link[{name}].mass",
+                f"must be a positive finite number, got {m_el.get('value')!r}",
+            )
         if not all(np.isfinite(list(vals.values()))):
             raise ConfigError(source, f"link[{name}].inertia", "all six entries must be finite")
         if m == 0.0:  # an explicitly massless link (the gimbal links): no inertia either
             if any(vals.values()):
-                raise ConfigError(source, f"link[{name}].inertia",
-                                  "a massless link must have zero inertia")
+                raise ConfigError(
+                    source, f"link[{name}].inertia", "a massless link must have zero inertia"
+                )
             continue
-        J = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
-                      [vals["ixy"], vals["iyy"], vals["iyz"]],
-                      [vals["ixz"], vals["iyz"], vals["izz"]]])
+        J = np.array(
+            [
+                [vals["ixx"], vals["ixy"], vals["ixz"]],
+                [vals["ixy"], vals["iyy"], vals["iyz"]],
+                [vals["ixz"], vals["iyz"], vals["izz"]],
+            ]
+        )
         ev = np.linalg.eigvalsh(J)
         if ev[0] <= 0.0:
-            raise ConfigError(source, f"link[{name}].inertia",
-                              f"not positive definite (eigenvalues {ev.round(6).tolist()})")
+            raise ConfigError(
+                source,
+                f"link[{name}].inertia",
+                f"not positive definite (eigenvalues {ev.round(6).tolist()})",
+            )
         a, b, c = ev
         if a + b < c * (1 - 1e-9):
-            raise ConfigError(source, f"link[{name}].inertia",
-                              "violates the triangle inequality of principal moments")
+            raise ConfigError(
+                source,
+                f"link[{name}].inertia",
+                "violates the triangle inequality of principal moments",
+            )
     for el in root:
         if el.tag in ("link", "joint", "material"):
             _check_numbers(el, f"{el.tag}[{el.get('name', '?')}]", source)
@@ -199,13 +232,19 @@ def _validate_urdf_xml(text: str, source: str) -> None:
     for name in COORDINATES:
         want = "prismatic" if name == "l" else "revolute"
         if name in types and types[name] != want:
-            raise ConfigError(source, f"joint[{name}]", f"type {types[name]!r}, must be {want!r}"
-                                                        f" (it carries the coordinate {name})")
+            raise ConfigError(
+                source,
+                f"joint[{name}]",
+                f"type {types[name]!r}, must be {want!r} (it carries the coordinate {name})",
+            )
     for joint in root.findall("joint"):
         name = joint.get("name", "?")
         if joint.find("mimic") is not None:
-            raise ConfigError(source, f"joint[{name}].mimic", "mimic joints are not supported: "
-                                                              "each coordinate is free")
+            raise ConfigError(
+                source,
+                f"joint[{name}].mimic",
+                "mimic joints are not supported: each coordinate is free",
+            )
         dyn = joint.find("dynamics")
         if dyn is not None:
             for attr in ("damping", "friction"):
@@ -215,10 +254,13 @@ def _validate_urdf_xml(text: str, source: str) -> None:
                 except ValueError:
                     val = math.nan
                 if val != 0.0:
-                    raise ConfigError(source, f"joint[{name}].dynamics.{attr}",
-                                      f"got {raw!r}; joint damping and friction are not part of "
-                                      "the model (the telescope friction of paper Eq. 14 is "
-                                      "[friction] in the parameter file)")
+                    raise ConfigError(
+                        source,
+                        f"joint[{name}].dynamics.{attr}",
+                        f"got {raw!r}; joint damping and friction are not part of "
+                        "the model (the telescope friction of paper Eq. 14 is "
+                        "[friction] in the parameter file)",
+                    )
 
 
 def _build_quietly(text: str):
@@ -263,36 +305,53 @@ def _check_structure(model: pin.Model, body_joint: dict, source: str) -> None:
     for name, (parent, axis, may_translate) in _TREE.items():
         j = model.getJointId(name)
         if model.names[model.parents[j]] != parent:
-            raise ConfigError(source, f"joint[{name}]", f"parent must be joint {parent!r}, is "
-                                                        f"{model.names[model.parents[j]]!r}")
+            raise ConfigError(
+                source,
+                f"joint[{name}]",
+                f"parent must be joint {parent!r}, is {model.names[model.parents[j]]!r}",
+            )
         S = pin.getJointJacobian(model, data, j, pin.LOCAL)[:, model.joints[j].idx_v]
         if not np.allclose(S, axis, atol=1e-12):
-            want = ("prismatic along " if name == "l" else "revolute about ") + \
-                str(tuple(int(a) for a in (axis[:3] if name == "l" else axis[3:])))
-            raise ConfigError(source, f"joint[{name}]", f"must be {want} in its frame "
-                                                        "(conventions.md)")
+            want = ("prismatic along " if name == "l" else "revolute about ") + str(
+                tuple(int(a) for a in (axis[:3] if name == "l" else axis[3:]))
+            )
+            raise ConfigError(
+                source, f"joint[{name}]", f"must be {want} in its frame (conventions.md)"
+            )
         pl = model.jointPlacements[j]
         if not np.allclose(pl.rotation, np.eye(3), atol=1e-12):
-            raise ConfigError(source, f"joint[{name}].origin.rpy",
-                              "must be 0 0 0: the joint value is the paper's coordinate only "
-                              "with aligned frames")
+            raise ConfigError(
+                source,
+                f"joint[{name}].origin.rpy",
+                "must be 0 0 0: the joint value is the paper's coordinate only with aligned frames",
+            )
         if not may_translate and np.any(np.abs(pl.translation) > 1e-12):
-            raise ConfigError(source, f"joint[{name}].origin.xyz",
-                              "must be 0 0 0 (the axes of an ideal universal or spherical joint "
-                              "meet in one point)")
+            raise ConfigError(
+                source,
+                f"joint[{name}].origin.xyz",
+                "must be 0 0 0 (the axes of an ideal universal or spherical joint "
+                "meet in one point)",
+            )
     for body, jname in _BODY_ON.items():
         fr = model.frames[model.getFrameId(body)]
         if model.names[body_joint[body]] != jname:
             raise ConfigError(source, f"link[{body}]", f"must be the child of joint {jname!r}")
         if not fr.placement.isIdentity(1e-12):
-            raise ConfigError(source, f"link[{body}]", f"its frame must be joint {jname!r}'s "
-                                                       "frame (no offset or rotation)")
+            raise ConfigError(
+                source,
+                f"link[{body}]",
+                f"its frame must be joint {jname!r}'s frame (no offset or rotation)",
+            )
     for jname in _MASSLESS:
         m = model.inertias[model.getJointId(jname)].mass
         if m > 1e-6:
-            raise ConfigError(source, f"joint[{jname}]", f"its child link carries {m:g} kg; the "
-                                                         "gimbal links must be massless (ideal "
-                                                         "joints, paper assumption 4)")
+            raise ConfigError(
+                source,
+                f"joint[{jname}]",
+                f"its child link carries {m:g} kg; the "
+                "gimbal links must be massless (ideal "
+                "joints, paper assumption 4)",
+            )
 
 
 def load_multibody(path: str | Path | None = None) -> MultibodyModel:
@@ -311,11 +370,19 @@ def load_multibody(path: str | Path | None = None) -> MultibodyModel:
     names = list(model.names)
     for n in COORDINATES:
         if n not in names:
-            raise ConfigError(source, f"joint[{n}]", "missing: the six movable joints must be "
-                                                     "named phi, theta, l, psi_t, theta_t, phi_t")
+            raise ConfigError(
+                source,
+                f"joint[{n}]",
+                "missing: the six movable joints must be "
+                "named phi, theta, l, psi_t, theta_t, phi_t",
+            )
     if model.nq != 6 or model.nv != 6:
-        raise ConfigError(source, "<joints>", f"expected 6 one-dof joints, got nq={model.nq}, "
-                                              f"nv={model.nv} (use revolute, not continuous)")
+        raise ConfigError(
+            source,
+            "<joints>",
+            f"expected 6 one-dof joints, got nq={model.nq}, "
+            f"nv={model.nv} (use revolute, not continuous)",
+        )
     perm = np.array([model.joints[model.getJointId(n)].idx_v for n in COORDINATES])
     model.gravity = pin.Motion(np.array([0.0, 0.0, G0]), np.zeros(3))
     jl = model.getJointId("l")
@@ -344,14 +411,21 @@ def load_multibody(path: str | Path | None = None) -> MultibodyModel:
         p_NR_R=np.array(model.inertias[jr].lever),
         masses=tuple(float(model.inertias[body_joint[b]].mass) for b in BODIES),
         inertias=tuple(np.array(model.inertias[body_joint[b]].inertia) for b in BODIES),
-        l_travel=(float(model.lowerPositionLimit[model.joints[jl].idx_q]),
-                  float(model.upperPositionLimit[model.joints[jl].idx_q])),
-        joint_limits={n: (float(model.lowerPositionLimit[model.joints[model.getJointId(n)].idx_q]),
-                          float(model.upperPositionLimit[model.joints[model.getJointId(n)].idx_q]))
-                      for n in COORDINATES},
+        l_travel=(
+            float(model.lowerPositionLimit[model.joints[jl].idx_q]),
+            float(model.upperPositionLimit[model.joints[jl].idx_q]),
+        ),
+        joint_limits={
+            n: (
+                float(model.lowerPositionLimit[model.joints[model.getJointId(n)].idx_q]),
+                float(model.upperPositionLimit[model.joints[model.getJointId(n)].idx_q]),
+            )
+            for n in COORDINATES
+        },
     )
-    return MultibodyModel(model=model, perm=perm, body_joint=body_joint, geometry=geom,
-                          source=source)
+    return MultibodyModel(
+        model=model, perm=perm, body_joint=body_joint, geometry=geom, source=source
+    )
 
 
 def build_compound_model(mb: MultibodyModel) -> tuple[pin.Model, np.ndarray]:
@@ -364,8 +438,12 @@ def build_compound_model(mb: MultibodyModel) -> tuple[pin.Model, np.ndarray]:
     m = pin.Model()
     m.gravity = src.gravity
     jphi, jl = src.getJointId("phi"), src.getJointId("l")
-    j1 = m.addJoint(0, pin.JointModelUniversal(np.array([1.0, 0, 0]), np.array([0, 1.0, 0])),
-                    src.jointPlacements[jphi], "pivot")
+    j1 = m.addJoint(
+        0,
+        pin.JointModelUniversal(np.array([1.0, 0, 0]), np.array([0, 1.0, 0])),
+        src.jointPlacements[jphi],
+        "pivot",
+    )
     m.appendBodyToJoint(j1, src.inertias[src.getJointId("theta")], pin.SE3.Identity())
     j2 = m.addJoint(j1, src.joints[jl].extract(), src.jointPlacements[jl], "l")
     m.appendBodyToJoint(j2, src.inertias[jl], pin.SE3.Identity())

@@ -56,9 +56,11 @@ class Mode:
         t = self.time_to_double_or_half
         tt = "inf" if math.isinf(t) else f"{t:8.2f}"
         kind = "double" if not self.stable else "half"
-        return (f"{lam_txt}  wn {self.frequency:7.3f} rad/s  zeta {self.damping:+7.3f}  "
-                f"t_{kind} {tt} s  {'STABLE  ' if self.stable else 'UNSTABLE'}  "
-                f"{self.name:12s} {', '.join(self.dominant)}")
+        return (
+            f"{lam_txt}  wn {self.frequency:7.3f} rad/s  zeta {self.damping:+7.3f}  "
+            f"t_{kind} {tt} s  {'STABLE  ' if self.stable else 'UNSTABLE'}  "
+            f"{self.name:12s} {', '.join(self.dominant)}"
+        )
 
 
 @dataclass
@@ -99,15 +101,24 @@ def modes_of(A, states, n_pos) -> list:
         seen.add(key)
         vec = np.abs(V[:, k])
         # rates carry the same shape as positions times |lambda|: use both, normalized
-        w = vec[:n_pos] + (vec[n_pos:2 * n_pos] / max(abs(lv), 1e-9) if len(vec) >= 2 * n_pos
-                           else 0)
+        w = vec[:n_pos] + (
+            vec[n_pos : 2 * n_pos] / max(abs(lv), 1e-9) if len(vec) >= 2 * n_pos else 0
+        )
         idx = np.argsort(-w)
         dom = tuple(states[i] for i in idx[:3] if w[i] > 0.2 * w[idx[0]])
         wn = abs(lv)
         zeta = -lv.real / wn if wn > 0 else 1.0
         t = math.log(2) / abs(lv.real) if lv.real != 0 else math.inf
-        out.append(Mode(eigenvalue=complex(lv), frequency=wn, damping=zeta,
-                        time_to_double_or_half=t, stable=lv.real < 0, dominant=dom))
+        out.append(
+            Mode(
+                eigenvalue=complex(lv),
+                frequency=wn,
+                damping=zeta,
+                time_to_double_or_half=t,
+                stable=lv.real < 0,
+                dominant=dom,
+            )
+        )
     return out
 
 
@@ -145,8 +156,9 @@ def linearize_coupled(system: System, tr: TrimResult, eb_state: str) -> Lineariz
         n_pos = 6
     steps = np.r_[np.full(n_pos, 1e-6), np.full(n_pos, 1e-6)]
     A = jacobian(f, x0, steps)
-    label = f"coupled, EB {eb_state}" + ("" if system.config.augmentation.enabled
-                                         else ", bare airframe")
+    label = f"coupled, EB {eb_state}" + (
+        "" if system.config.augmentation.enabled else ", bare airframe"
+    )
     return Linearization(A=A, states=names, x0=x0, modes=modes_of(A, names, n_pos), label=label)
 
 
@@ -169,8 +181,9 @@ class FreeReceiver:
         vb, om = np.array([u, v, w]), np.array([p, q, r])
         F, M = self.model.wrench(vb, om, self.rho, controls)
         g = 9.80665
-        grav = g * np.array([-math.sin(th), math.sin(ph) * math.cos(th),
-                             math.cos(ph) * math.cos(th)])
+        grav = g * np.array(
+            [-math.sin(th), math.sin(ph) * math.cos(th), math.cos(ph) * math.cos(th)]
+        )
         vdot = F / self.m + grav - np.cross(om, vb)
         omdot = self.Jinv @ (M - np.cross(om, self.J @ om))
         sp, cp, tt, ct = math.sin(ph), math.cos(ph), math.tan(th), math.cos(th)
@@ -179,6 +192,7 @@ class FreeReceiver:
 
     def trim(self):
         """Level flight: (alpha, elevator, thrust) with u, w from alpha; returns (x0, controls)."""
+
         def res(z):
             al, de, T = z
             ctrl = dict(elevator=de, aileron=0.0, rudder=0.0, thrust=T, alpha_ref=al)

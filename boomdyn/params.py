@@ -21,13 +21,24 @@ from .errors import ConfigError
 DEG = math.pi / 180.0
 
 
-def _f(key: str, unit: str = "", *, scale: float = 1.0, lo: float | None = None,
-       hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
-       doc: str = "") -> Any:
+def _f(
+    key: str,
+    unit: str = "",
+    *,
+    scale: float = 1.0,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    hi_open: bool = False,
+    doc: str = "",
+) -> Any:
     """Declare a float field read from TOML key ``key`` (value * scale), with a range check;
     ``doc`` is said when the value is out of range."""
-    return field(metadata=dict(key=key, unit=unit, scale=scale, lo=lo, hi=hi, lo_open=lo_open,
-                               hi_open=hi_open, doc=doc))
+    return field(
+        metadata=dict(
+            key=key, unit=unit, scale=scale, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open, doc=doc
+        )
+    )
 
 
 @dataclass(frozen=True)
@@ -114,8 +125,12 @@ class ReceiverAero:
     Cm0: float = _f("Cm0")
     Cma: float = _f("Cma")
     Cmq: float = _f("Cmq")
-    Cmde: float = _f("Cmde", hi=0.0, hi_open=True,
-                     doc="positive elevator, trailing edge down, pitches the nose down")
+    Cmde: float = _f(
+        "Cmde",
+        hi=0.0,
+        hi_open=True,
+        doc="positive elevator, trailing edge down, pitches the nose down",
+    )
     CYb: float = _f("CYb")
     CYp: float = _f("CYp")
     CYr: float = _f("CYr")
@@ -179,8 +194,11 @@ def _check_value(cls_field, value, source, path):
         _check_range(md, value, value, source, path)
         return value
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(source, path, f"expected a number [{md.get('unit') or '-'}], "
-                                        f"got {type(value).__name__} {value!r}")
+        raise ConfigError(
+            source,
+            path,
+            f"expected a number [{md.get('unit') or '-'}], got {type(value).__name__} {value!r}",
+        )
     v = float(value)
     if not math.isfinite(v):
         raise ConfigError(source, path, f"must be finite, got {value!r}")
@@ -199,12 +217,14 @@ def _check_range(md, v, shown, source, path):
     why = f" ({md['doc']})" if md.get("doc") else ""
     if lo is not None and (v < lo or (md.get("lo_open") and v <= lo)):
         op = ">" if md.get("lo_open") else ">="
-        raise ConfigError(source, path, f"must be {op} {lo / scale:g}{_u(unit)}, got {shown!r}"
-                                        + why)
+        raise ConfigError(
+            source, path, f"must be {op} {lo / scale:g}{_u(unit)}, got {shown!r}" + why
+        )
     if hi is not None and (v > hi or (md.get("hi_open") and v >= hi)):
         op = "<" if md.get("hi_open") else "<="
-        raise ConfigError(source, path, f"must be {op} {hi / scale:g}{_u(unit)}, got {shown!r}"
-                                        + why)
+        raise ConfigError(
+            source, path, f"must be {op} {hi / scale:g}{_u(unit)}, got {shown!r}" + why
+        )
 
 
 def _check_instance(obj, source, path):
@@ -249,18 +269,34 @@ def build_dataclass(cls, table: Any, source: str, path: str = ""):
     return obj
 
 
-_TYPES = {c.__name__: c for c in (FlightCondition, ReceiverPosition, Friction, Envelope, Surface,
-                                  BoomAero, ReceiverAero, Augmentation, Config)}
+_TYPES = {
+    c.__name__: c
+    for c in (
+        FlightCondition,
+        ReceiverPosition,
+        Friction,
+        Envelope,
+        Surface,
+        BoomAero,
+        ReceiverAero,
+        Augmentation,
+        Config,
+    )
+}
 
 
 def _cross_check(obj, source, path):
     if isinstance(obj, Envelope):
         if obj.l_min >= obj.l_max:
-            raise ConfigError(source, f"{path}l_max_m", "must be greater than l_min_m "
-                                                         "(limits in the wrong order)")
+            raise ConfigError(
+                source, f"{path}l_max_m", "must be greater than l_min_m (limits in the wrong order)"
+            )
         if obj.theta_min >= obj.theta_max:
-            raise ConfigError(source, f"{path}theta_max_deg", "must be greater than theta_min_deg "
-                                                                "(limits in the wrong order)")
+            raise ConfigError(
+                source,
+                f"{path}theta_max_deg",
+                "must be greater than theta_min_deg (limits in the wrong order)",
+            )
 
 
 def read_toml(path: str | Path) -> dict:

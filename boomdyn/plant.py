@@ -121,8 +121,9 @@ class Plant:
         qp, vp = self._load(t, y, mode, inputs)
         a = m._solve(qp, vp, mode[0], mode[1])
         nl, f12 = m._loads()
-        return DynamicsOutput(qdd=m.from_pin(a), nozzle_load_B=nl, f12_B=f12, f12x=float(f12[0]),
-                              eb_state=mode[0])
+        return DynamicsOutput(
+            qdd=m.from_pin(a), nozzle_load_B=nl, f12_B=f12, f12x=float(f12[0]), eb_state=mode[0]
+        )
 
     def rhs(self, t, y, mode, inputs, dy):
         """Integrator hot path: fills ``dy`` (12,) and returns F12x [N] (the holding force if

@@ -46,12 +46,24 @@ class ScenarioRun:
 def case_inputs(tr: TrimResult, case: Case) -> Inputs:
     rec = dict(tr.inputs.receiver)
     rec["thrust"] = rec["thrust"] * (1.0 + case.thrust_change)
-    return Inputs(boom_elevator=tr.inputs.boom_elevator + case.boom_elevator,
-                  boom_rudder=tr.inputs.boom_rudder + case.boom_rudder, receiver=rec)
+    return Inputs(
+        boom_elevator=tr.inputs.boom_elevator + case.boom_elevator,
+        boom_rudder=tr.inputs.boom_rudder + case.boom_rudder,
+        receiver=rec,
+    )
 
 
-def run_case(system: System, tr: TrimResult, scenario: Scenario, case: Case, *, alas=None,
-             rtol=1e-9, atol=1e-9, live=None) -> CaseRun:
+def run_case(
+    system: System,
+    tr: TrimResult,
+    scenario: Scenario,
+    case: Case,
+    *,
+    alas=None,
+    rtol=1e-9,
+    atol=1e-9,
+    live=None,
+) -> CaseRun:
     """Simulate one case from the trimmed state."""
     cfg = system.config
     y0 = disturbed_state(system.model.geometry, tr.q, case.displacement, case.velocity)
@@ -61,16 +73,26 @@ def run_case(system: System, tr: TrimResult, scenario: Scenario, case: Case, *, 
         controller = alas or load_alas(rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
     opts = SimOptions(rtol=rtol, atol=atol, output_dt=scenario.output_dt, eb_mode=case.eb_mode)
     t0 = time.perf_counter()
-    res = simulate(system.plant, y0, scenario.horizon, inputs=case_inputs(tr, case),
-                   envelope=cfg.envelope, options=opts, controller=controller,
-                   surface_limits=((ba.elevator.limit, ba.elevator.rate_limit),
-                                   (ba.rudder.limit, ba.rudder.rate_limit)),
-                   progress=live)
+    res = simulate(
+        system.plant,
+        y0,
+        scenario.horizon,
+        inputs=case_inputs(tr, case),
+        envelope=cfg.envelope,
+        options=opts,
+        controller=controller,
+        surface_limits=(
+            (ba.elevator.limit, ba.elevator.rate_limit),
+            (ba.rudder.limit, ba.rudder.rate_limit),
+        ),
+        progress=live,
+    )
     return CaseRun(case=case, result=res, wall_time=time.perf_counter() - t0)
 
 
-def run_scenario(system: System, scenario: Scenario, tr: TrimResult | None = None, *,
-                 progress=None, **kw) -> ScenarioRun:
+def run_scenario(
+    system: System, scenario: Scenario, tr: TrimResult | None = None, *, progress=None, **kw
+) -> ScenarioRun:
     tr = tr or trim(system, raise_on_failure=True)
     out = ScenarioRun(scenario=scenario, trim=tr)
     for k, case in enumerate(scenario.cases):
@@ -83,8 +105,12 @@ def run_scenario(system: System, scenario: Scenario, tr: TrimResult | None = Non
 
 def print_progress(scenario, k, run):
     r = run.result
-    print(f"  [{k + 1}/{len(scenario.cases)}] {scenario.name}/{run.case.name}: {r.status} "
-          f"({len(r.switches())} switches, {run.wall_time:.1f} s)", file=sys.stderr, flush=True)
+    print(
+        f"  [{k + 1}/{len(scenario.cases)}] {scenario.name}/{run.case.name}: {r.status} "
+        f"({len(r.switches())} switches, {run.wall_time:.1f} s)",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def summary(srun: ScenarioRun) -> list:
@@ -93,16 +119,30 @@ def summary(srun: ScenarioRun) -> list:
     for run in srun.runs:
         r = run.result
         nl = np.nan_to_num(np.abs(r.nozzle_load_B), nan=0.0)
-        events = [dict(t_s=e.t, kind=e.kind, detail=e.detail) for e in r.events
-                  if e.kind in CONTRACT_KINDS]
+        events = [
+            dict(t_s=e.t, kind=e.kind, detail=e.detail)
+            for e in r.events
+            if e.kind in CONTRACT_KINDS
+        ]
         reversals = [dict(t_s=e.t, detail=e.detail) for e in r.events if e.kind == "reversal"]
         rms = np.sqrt(np.mean(np.nan_to_num(r.nozzle_load_B) ** 2, axis=0))
-        out.append(dict(
-            case=run.case.name, status=r.status, message=r.message, events=events,
-            reversals=reversals, t_end_s=float(r.t[-1]),
-            peak_abs_fx_N=float(nl[:, 0].max()), peak_abs_fy_N=float(nl[:, 1].max()),
-            peak_abs_fz_N=float(nl[:, 2].max()), rms_fx_N=float(rms[0]), rms_fy_N=float(rms[1]),
-            rms_fz_N=float(rms[2]), right_hand_side_calls=int(r.nfev)))
+        out.append(
+            dict(
+                case=run.case.name,
+                status=r.status,
+                message=r.message,
+                events=events,
+                reversals=reversals,
+                t_end_s=float(r.t[-1]),
+                peak_abs_fx_N=float(nl[:, 0].max()),
+                peak_abs_fy_N=float(nl[:, 1].max()),
+                peak_abs_fz_N=float(nl[:, 2].max()),
+                rms_fx_N=float(rms[0]),
+                rms_fy_N=float(rms[1]),
+                rms_fz_N=float(rms[2]),
+                right_hand_side_calls=int(r.nfev),
+            )
+        )
     return out
 
 
@@ -115,10 +155,18 @@ def column(r: SimResult, name: str) -> np.ndarray:
     for i, c in enumerate(COORDINATES):
         if name == f"{c}_deg":
             return r.q[:, i] / DEG
-    table = {"l_m": r.q[:, 2], "fx_N": r.nozzle_load_B[:, 0], "fy_N": r.nozzle_load_B[:, 1],
-             "fz_N": r.nozzle_load_B[:, 2], "f12x_N": r.f12x, "elevator_deg": r.elevator / DEG,
-             "rudder_deg": r.rudder / DEG, "x_R_m": r.p_TR_T[:, 0], "y_R_m": r.p_TR_T[:, 1],
-             "z_R_m": r.p_TR_T[:, 2]}
+    table = {
+        "l_m": r.q[:, 2],
+        "fx_N": r.nozzle_load_B[:, 0],
+        "fy_N": r.nozzle_load_B[:, 1],
+        "fz_N": r.nozzle_load_B[:, 2],
+        "f12x_N": r.f12x,
+        "elevator_deg": r.elevator / DEG,
+        "rudder_deg": r.rudder / DEG,
+        "x_R_m": r.p_TR_T[:, 0],
+        "y_R_m": r.p_TR_T[:, 1],
+        "z_R_m": r.p_TR_T[:, 2],
+    }
     if name in table:
         return table[name]
     k = int(name[1]) - 1 if name.startswith("u") and name[1].isdigit() else None
@@ -138,8 +186,9 @@ def plot_scenario(srun: ScenarioRun, path: Path) -> None:
     n = len(cols)
     ncol = 2 if n > 1 else 1
     nrow = math.ceil(n / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(6.0 * ncol, 2.6 * nrow), squeeze=False,
-                             sharex=True)
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(6.0 * ncol, 2.6 * nrow), squeeze=False, sharex=True
+    )
     styles = ["-", "--", ":", "-."]
     for i, c in enumerate(cols):
         ax = axes[i // ncol][i % ncol]
@@ -169,9 +218,11 @@ def write_scenario(srun: ScenarioRun, out_dir: Path, plots: bool = True) -> None
     out_dir.mkdir(parents=True, exist_ok=True)
     for run in srun.runs:
         run.result.to_csv(out_dir / f"{run.case.name}.csv")
-    atomic_write_text(out_dir / "summary.json",
-                      json.dumps(summary(srun), indent=2, sort_keys=True) + "\n")
-    atomic_write_text(out_dir / "trim.json",
-                      json.dumps(srun.trim.to_dict(), indent=2, sort_keys=True) + "\n")
+    atomic_write_text(
+        out_dir / "summary.json", json.dumps(summary(srun), indent=2, sort_keys=True) + "\n"
+    )
+    atomic_write_text(
+        out_dir / "trim.json", json.dumps(srun.trim.to_dict(), indent=2, sort_keys=True) + "\n"
+    )
     if plots:
         plot_scenario(srun, out_dir / f"{srun.scenario.name}.png")

@@ -37,9 +37,15 @@ from .simulate import EB_MODES, SimResult
 
 DEG = math.pi / 180.0
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
-CASE_DEFAULTS = dict(eb_mode="switching", displacement_m=[0.0, 0.0, 0.0],
-                     velocity_m_s=[0.0, 0.0, 0.0], thrust_change=0.0, alas=False,
-                     boom_elevator_deg=0.0, boom_rudder_deg=0.0)
+CASE_DEFAULTS = dict(
+    eb_mode="switching",
+    displacement_m=[0.0, 0.0, 0.0],
+    velocity_m_s=[0.0, 0.0, 0.0],
+    thrust_change=0.0,
+    alas=False,
+    boom_elevator_deg=0.0,
+    boom_rudder_deg=0.0,
+)
 SCENARIO_DEFAULTS = dict(output_dt_s=0.02, plot=["fx_N", "fy_N", "fz_N"])
 _CASE_KEYS = {"name", *CASE_DEFAULTS}
 _SCENARIO_KEYS = {"name", "title", "horizon_s", "cases", *SCENARIO_DEFAULTS}
@@ -117,20 +123,25 @@ def parse_case(c, src: str, where: str, name: str | None = None) -> Case:
         name = _name(src, f"{where}.name", c["name"])
     v = {**CASE_DEFAULTS, **c}
     if v["eb_mode"] not in EB_MODES:
-        raise ConfigError(src, f"{where}.eb_mode", f"must be one of {', '.join(EB_MODES)}, "
-                                                   f"got {v['eb_mode']!r}")
+        raise ConfigError(
+            src, f"{where}.eb_mode", f"must be one of {', '.join(EB_MODES)}, got {v['eb_mode']!r}"
+        )
     if not isinstance(v["alas"], bool):
         raise ConfigError(src, f"{where}.alas", f"expected true or false, got {v['alas']!r}")
     return Case(
-        name=name, eb_mode=v["eb_mode"],
+        name=name,
+        eb_mode=v["eb_mode"],
         displacement=_vector(src, f"{where}.displacement_m", v["displacement_m"], 3.0),
         velocity=_vector(src, f"{where}.velocity_m_s", v["velocity_m_s"], 3.0),
         thrust_change=_number(src, f"{where}.thrust_change", v["thrust_change"], -0.5, 0.5),
         alas=v["alas"],
-        boom_elevator=_number(src, f"{where}.boom_elevator_deg", v["boom_elevator_deg"],
-                              -20.0, 20.0) * DEG,
-        boom_rudder=_number(src, f"{where}.boom_rudder_deg", v["boom_rudder_deg"],
-                            -20.0, 20.0) * DEG)
+        boom_elevator=_number(
+            src, f"{where}.boom_elevator_deg", v["boom_elevator_deg"], -20.0, 20.0
+        )
+        * DEG,
+        boom_rudder=_number(src, f"{where}.boom_rudder_deg", v["boom_rudder_deg"], -20.0, 20.0)
+        * DEG,
+    )
 
 
 def parse_header(d: dict, src: str, keys: set) -> tuple:
@@ -146,8 +157,9 @@ def parse_header(d: dict, src: str, keys: set) -> tuple:
     if not isinstance(d["title"], str):
         raise ConfigError(src, "title", "expected a string")
     horizon = _number(src, "horizon_s", d["horizon_s"], 0.0, 3600.0, lo_open=True)
-    dt = _number(src, "output_dt_s", d.get("output_dt_s", SCENARIO_DEFAULTS["output_dt_s"]),
-                 1e-4, 1.0)
+    dt = _number(
+        src, "output_dt_s", d.get("output_dt_s", SCENARIO_DEFAULTS["output_dt_s"]), 1e-4, 1.0
+    )
     plot = d.get("plot", SCENARIO_DEFAULTS["plot"])
     if not isinstance(plot, list) or not plot or not all(isinstance(p, str) for p in plot):
         raise ConfigError(src, "plot", "expected a non-empty list of CSV column names")
@@ -172,8 +184,15 @@ def parse_scenario(d: dict, src: str) -> Scenario:
             raise ConfigError(src, f"cases[{i}].name", f"duplicate case name {case.name!r}")
         seen.add(case.name)
         cases.append(case)
-    return Scenario(name=name, title=title, horizon=horizon, output_dt=dt, plot=plot,
-                    cases=tuple(cases), source=src)
+    return Scenario(
+        name=name,
+        title=title,
+        horizon=horizon,
+        output_dt=dt,
+        plot=plot,
+        cases=tuple(cases),
+        source=src,
+    )
 
 
 def builtin_dir() -> Path:
@@ -192,8 +211,10 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if not cand.exists():
             hint = difflib.get_close_matches(str(name_or_path), builtin_names(), n=1)
             tail = f" (did you mean '{hint[0]}'?)" if hint else ""
-            raise ConfigError(str(name_or_path), "<scenario>",
-                              f"no built-in scenario of that name{tail}; built-in: "
-                              f"{', '.join(builtin_names())}")
+            raise ConfigError(
+                str(name_or_path),
+                "<scenario>",
+                f"no built-in scenario of that name{tail}; built-in: {', '.join(builtin_names())}",
+            )
         p = cand
     return parse_scenario(read_toml(p), str(p))

@@ -45,12 +45,11 @@ EB_MODES = ("switching", "static", "moving")
 #: (the paper's csc(theta) in Eq. 12). Reaching one ends the run as failed, trajectory kept.
 GUARD_THETA_T = math.radians(89.0)
 GUARD_THETA = math.radians(1.0)
-GUARD_NAMES = ("|theta_t| reached 89 deg: gimbal singularity of the nozzle angles "
-               "(sec theta_t, paper Eq. 12)",
-               "theta reached 1 deg: the paper's generalized speeds are singular "
-               "(csc theta, Eq. 12)",
-               "theta reached 179 deg: the paper's generalized speeds are singular "
-               "(csc theta, Eq. 12)")
+GUARD_NAMES = (
+    "|theta_t| reached 89 deg: gimbal singularity of the nozzle angles (sec theta_t, paper Eq. 12)",
+    "theta reached 1 deg: the paper's generalized speeds are singular (csc theta, Eq. 12)",
+    "theta reached 179 deg: the paper's generalized speeds are singular (csc theta, Eq. 12)",
+)
 _SOLVERS = {"DOP853": DOP853, "RK45": RK45}
 
 
@@ -137,13 +136,35 @@ class SimResult:
 
     def switches(self) -> list:
         """The EB switching events."""
-        return [e for e in self.events if e.kind in ("static_to_moving", "moving_to_static",
-                                                     "reversal")]
+        return [
+            e for e in self.events if e.kind in ("static_to_moving", "moving_to_static", "reversal")
+        ]
 
-    CSV_COLUMNS = ("t_s", "phi_deg", "theta_deg", "l_m", "psi_t_deg", "theta_t_deg", "phi_t_deg",
-                   "u1_rad_s", "u2_rad_s", "u3_rad_s", "u4_rad_s", "u5_rad_s", "u6_m_s", "fx_N",
-                   "fy_N", "fz_N", "f12x_N", "eb_state", "elevator_deg", "rudder_deg", "x_R_m",
-                   "y_R_m", "z_R_m")
+    CSV_COLUMNS = (
+        "t_s",
+        "phi_deg",
+        "theta_deg",
+        "l_m",
+        "psi_t_deg",
+        "theta_t_deg",
+        "phi_t_deg",
+        "u1_rad_s",
+        "u2_rad_s",
+        "u3_rad_s",
+        "u4_rad_s",
+        "u5_rad_s",
+        "u6_m_s",
+        "fx_N",
+        "fy_N",
+        "fz_N",
+        "f12x_N",
+        "eb_state",
+        "elevator_deg",
+        "rudder_deg",
+        "x_R_m",
+        "y_R_m",
+        "z_R_m",
+    )
 
     def to_csv(self, path=None) -> str:
         """Write (atomically, via a temporary file and rename) or return the CSV text.
@@ -157,12 +178,23 @@ class SimResult:
         deg = 180.0 / math.pi
         for k in range(len(self.t)):
             q = self.q[k]
-            row = [self.t[k], q[0] * deg, q[1] * deg, q[2], q[3] * deg, q[4] * deg, q[5] * deg,
-                   *self.u[k], *self.nozzle_load_B[k], self.f12x[k]]
+            row = [
+                self.t[k],
+                q[0] * deg,
+                q[1] * deg,
+                q[2],
+                q[3] * deg,
+                q[4] * deg,
+                q[5] * deg,
+                *self.u[k],
+                *self.nozzle_load_B[k],
+                self.f12x[k],
+            ]
             txt = [f"{x:.12g}" for x in row]
             txt.append(str(self.eb_state[k]))
-            txt += [f"{x:.12g}" for x in (self.elevator[k] * deg, self.rudder[k] * deg,
-                                          *self.p_TR_T[k])]
+            txt += [
+                f"{x:.12g}" for x in (self.elevator[k] * deg, self.rudder[k] * deg, *self.p_TR_T[k])
+            ]
             w.writerow(txt)
         text = buf.getvalue()
         if path is not None:
@@ -233,9 +265,18 @@ def initial_mode(plant: Plant, y0, inputs: Inputs, eb_mode: str):
     return ("moving", 1.0 if out.f12x >= 0 else -1.0)
 
 
-def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
-             envelope: Envelope | None = None, options: SimOptions | None = None,
-             controller=None, surface_limits=None, progress=None) -> SimResult:
+def simulate(
+    plant: Plant,
+    y0,
+    t_final: float,
+    *,
+    inputs: Inputs | None = None,
+    envelope: Envelope | None = None,
+    options: SimOptions | None = None,
+    controller=None,
+    surface_limits=None,
+    progress=None,
+) -> SimResult:
     """Integrate the coupled system from ``y0 = [q, v]`` (public order) to ``t_final`` [s].
 
     Parameters
@@ -265,13 +306,16 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     nfev0 = plant.calls
     if controller is not None:
         (lim_e, rate_e), (lim_r, rate_r) = surface_limits
-        holds = (SurfaceHold(inputs.boom_elevator, lim_e, rate_e),
-                 SurfaceHold(inputs.boom_rudder, lim_r, rate_r))
+        holds = (
+            SurfaceHold(inputs.boom_elevator, lim_e, rate_e),
+            SurfaceHold(inputs.boom_rudder, lim_r, rate_r),
+        )
     else:
         holds = None
 
-    held = Inputs(boom_elevator=inputs.boom_elevator, boom_rudder=inputs.boom_rudder,
-                  receiver=inputs.receiver)
+    held = Inputs(
+        boom_elevator=inputs.boom_elevator, boom_rudder=inputs.boom_rudder, receiver=inputs.receiver
+    )
 
     def inputs_at(t, fresh=False):
         """Inputs at time t (one reused object on the hot path; ``fresh`` for keeping)."""
@@ -289,17 +333,28 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     def g_env(y):
         """Singularity guards (always; a hit is a failure), then the disconnect envelope."""
         q = y[:6]
-        g = (GUARD_THETA_T - abs(q[I_THETA_T]), q[I_THETA] - GUARD_THETA,
-             (math.pi - GUARD_THETA) - q[I_THETA])
+        g = (
+            GUARD_THETA_T - abs(q[I_THETA_T]),
+            q[I_THETA] - GUARD_THETA,
+            (math.pi - GUARD_THETA) - q[I_THETA],
+        )
         if envelope is None:
             return g
-        return g + (q[I_L] - envelope.l_min, envelope.l_max - q[I_L],
-                    q[I_THETA] - envelope.theta_min, envelope.theta_max - q[I_THETA],
-                    envelope.phi_max - abs(q[I_PHI]))
+        return g + (
+            q[I_L] - envelope.l_min,
+            envelope.l_max - q[I_L],
+            q[I_THETA] - envelope.theta_min,
+            envelope.theta_max - q[I_THETA],
+            envelope.phi_max - abs(q[I_PHI]),
+        )
 
-    env_names = GUARD_NAMES + ("l below its minimum", "l above its maximum",
-                               "theta below its minimum", "theta above its maximum",
-                               "|phi| above its maximum")
+    env_names = GUARD_NAMES + (
+        "l below its minimum",
+        "l above its maximum",
+        "theta below its minimum",
+        "theta above its maximum",
+        "|phi| above its maximum",
+    )
 
     def g_switch(mode, y, f12x):
         if opt.eb_mode == "static":
@@ -415,22 +470,22 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 g_sw_new = g_switch(mode, y_new, f12x_at(t_new, y_new))
                 g_env_new = g_env(y_new)
                 t_lo = t_old  # where the sign-change search of this step starts
-                if first and just_switched is not None and g_sw_new is not None \
-                        and g_sw_old <= 0.0:
+                if first and just_switched is not None and g_sw_new is not None and g_sw_old <= 0.0:
                     # right after a switch the switching function starts at zero: judge the new
                     # mode just after the switch (the first step may be long enough to reach the
                     # next crossing, which the search below then finds)
                     t_lo = t_old + 1e-3 * (t_new - t_old)
                     y_lo = solver.dense_output()(t_lo)
-                    g_sw_old = g_switch(mode, y_lo, plant.rhs(t_lo, y_lo, mode, inputs_at(t_lo),
-                                                              np.empty(12)))
-                if first and just_switched is not None and g_sw_new is not None \
-                        and g_sw_old < 0.0:
+                    g_sw_old = g_switch(
+                        mode, y_lo, plant.rhs(t_lo, y_lo, mode, inputs_at(t_lo), np.empty(12))
+                    )
+                if first and just_switched is not None and g_sw_new is not None and g_sw_old < 0.0:
                     if opt.eb_mode == "moving":
                         raise _Failure(
                             f"always-moving model cannot continue at t = {t:.6f} s: u6 = 0 with "
                             f"|F12x| below F0 in both directions (the EB would stick; use the "
-                            f"switching model)")
+                            f"switching model)"
+                        )
                     # the new mode is inconsistent right after the switch: undo the switch
                     ev = events.pop()
                     mode = just_switched
@@ -447,8 +502,18 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                     if g_sw_new <= 0.0:
                         hits.append(("sw", 0, t_lo, t_new))
                     else:  # both ends positive: a double crossing inside the step?
-                        br = _interior_crossing(solver, mode, F0, g_sw_old, g_sw_new, t_lo,
-                                                t_new, g_switch, plant, inputs_at)
+                        br = _interior_crossing(
+                            solver,
+                            mode,
+                            F0,
+                            g_sw_old,
+                            g_sw_new,
+                            t_lo,
+                            t_new,
+                            g_switch,
+                            plant,
+                            inputs_at,
+                        )
                         if br is not None:
                             hits.append(("sw", 0, *br))
                 if not hits:
@@ -472,8 +537,13 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                 roots = []
                 for kind, i, ta, tb in hits:
                     ga = g_of(ta, kind, i)
-                    tr = ta if ga <= 0 else brentq(g_of, ta, tb, args=(kind, i),
-                                                   xtol=1e-14, rtol=4 * np.finfo(float).eps)
+                    tr = (
+                        ta
+                        if ga <= 0
+                        else brentq(
+                            g_of, ta, tb, args=(kind, i), xtol=1e-14, rtol=4 * np.finfo(float).eps
+                        )
+                    )
                     roots.append((tr, kind, i))
                 roots.sort()
                 t_e, kind, i = roots[0]
@@ -485,18 +555,22 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
                         status, message = "failed", f"failed at t = {t_e:.6f} s: {env_names[i]}"
                         events.append(Event(t_e, "failure", env_names[i]))
                     else:
-                        status, message = "disconnect", f"disconnect at t = {t_e:.6f} s: " \
-                                                        f"{env_names[i]}"
+                        status, message = (
+                            "disconnect",
+                            f"disconnect at t = {t_e:.6f} s: {env_names[i]}",
+                        )
                         events.append(Event(t_e, "disconnect", env_names[i]))
                     add_sample(t_e, y.copy())
                     break
                 prev = mode
-                mode, ev = _switch(plant, t_e, y, mode, inputs_at(t_e), F0,
-                                   can_stick=opt.eb_mode == "switching")
+                mode, ev = _switch(
+                    plant, t_e, y, mode, inputs_at(t_e), F0, can_stick=opt.eb_mode == "switching"
+                )
                 events.append(ev)
                 if len(events) > opt.max_events:
-                    raise _Failure(f"more than {opt.max_events} events by t = {t_e:.9g} s "
-                                   "(chattering)")
+                    raise _Failure(
+                        f"more than {opt.max_events} events by t = {t_e:.9g} s (chattering)"
+                    )
                 just_switched = prev
                 add_sample(t_e, y.copy())
                 break
@@ -506,13 +580,26 @@ def simulate(plant: Plant, y0, t_final: float, *, inputs: Inputs | None = None,
     except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, FloatingPointError) as exc:
         status, message = "failed", f"numerical failure at t = {t:.9g} s: {exc}"
         events.append(Event(t, "failure", message))
-    return _assemble(plant, samples_t, samples_y, samples_mode, samples_in, events, status,
-                     message, plant.calls - nfev0)
+    return _assemble(
+        plant,
+        samples_t,
+        samples_y,
+        samples_mode,
+        samples_in,
+        events,
+        status,
+        message,
+        plant.calls - nfev0,
+    )
 
 
 _X_PROBE = np.linspace(0.0, 1.0, 17)[1:-1]  # interior probe points of a step, as fractions
-_H = (2 * _X_PROBE**3 - 3 * _X_PROBE**2 + 1, _X_PROBE**3 - 2 * _X_PROBE**2 + _X_PROBE,
-      -2 * _X_PROBE**3 + 3 * _X_PROBE**2, _X_PROBE**3 - _X_PROBE**2)  # cubic Hermite basis
+_H = (
+    2 * _X_PROBE**3 - 3 * _X_PROBE**2 + 1,
+    _X_PROBE**3 - 2 * _X_PROBE**2 + _X_PROBE,
+    -2 * _X_PROBE**3 + 3 * _X_PROBE**2,
+    _X_PROBE**3 - _X_PROBE**2,
+)  # cubic Hermite basis
 
 
 def _interior_crossing(solver, mode, F0, g0, g1, t0, t1, g_switch, plant, inputs_at):
@@ -575,21 +662,28 @@ def _switch(plant: Plant, t, y, mode, inputs, F0, can_stick=True):
     if mode[0] == "static":
         out = plant.evaluate(t, y, mode, inputs)
         s = 1.0 if out.f12x >= 0 else -1.0
-        return ("moving", s), Event(t, "static_to_moving",
-                                    f"|F12x| = {abs(out.f12x):.1f} N reached F0; sliding "
-                                    f"{'out' if s > 0 else 'in'}")
+        return ("moving", s), Event(
+            t,
+            "static_to_moving",
+            f"|F12x| = {abs(out.f12x):.1f} N reached F0; sliding {'out' if s > 0 else 'in'}",
+        )
     y[6 + I_L] = 0.0
     out = plant.evaluate(t, y, ("static", 0.0), inputs)
     if not can_stick:
         s = -mode[1]
-        return ("moving", s), Event(t, "reversal", f"u6 = 0, now sliding "
-                                                   f"{'out' if s > 0 else 'in'}")
+        return ("moving", s), Event(
+            t, "reversal", f"u6 = 0, now sliding {'out' if s > 0 else 'in'}"
+        )
     if abs(out.f12x) <= F0:
-        return ("static", 0.0), Event(t, "moving_to_static",
-                                      f"u6 = 0 with |F12x| = {abs(out.f12x):.1f} N <= F0")
+        return ("static", 0.0), Event(
+            t, "moving_to_static", f"u6 = 0 with |F12x| = {abs(out.f12x):.1f} N <= F0"
+        )
     s = 1.0 if out.f12x >= 0 else -1.0
-    return ("moving", s), Event(t, "reversal", f"u6 = 0 with |F12x| = {abs(out.f12x):.1f} N > "
-                                               f"F0; now sliding {'out' if s > 0 else 'in'}")
+    return ("moving", s), Event(
+        t,
+        "reversal",
+        f"u6 = 0 with |F12x| = {abs(out.f12x):.1f} N > F0; now sliding {'out' if s > 0 else 'in'}",
+    )
 
 
 def _assemble(plant, ts, ys, modes, ins, events, status, message, nfev):
@@ -622,7 +716,19 @@ def _assemble(plant, ts, ys, modes, ins, events, status, message, nfev):
             p[k] = receiver_pose_T(Y[k, :6], g.p_TP_T, g.L_FB, g.p_NR_R)[0]
     u = u_from_qdot_many(Y[:, :6], Y[:, 6:]) if n else u
     plant.calls = calls  # post-processing is not integration work
-    return SimResult(t=t, q=Y[:, :6].copy(), v=Y[:, 6:].copy(), u=u, nozzle_load_B=nl,
-                     f12x=f12x, eb_state=np.array([m[0] for m in modes], dtype=object),
-                     elevator=el, rudder=ru, p_TR_T=p, events=events, status=status,
-                     message=message, nfev=nfev)
+    return SimResult(
+        t=t,
+        q=Y[:, :6].copy(),
+        v=Y[:, 6:].copy(),
+        u=u,
+        nozzle_load_B=nl,
+        f12x=f12x,
+        eb_state=np.array([m[0] for m in modes], dtype=object),
+        elevator=el,
+        rudder=ru,
+        p_TR_T=p,
+        events=events,
+        status=status,
+        message=message,
+        nfev=nfev,
+    )

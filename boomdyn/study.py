@@ -7,6 +7,7 @@ import os
 import signal
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -29,13 +30,13 @@ def check_writable_dir(path: Path, flag: str) -> None:
     while not anc.exists():
         anc = anc.parent
     if not anc.is_dir():
-        raise ConfigError("<command line>", flag, f"cannot create {path}: {anc} is not a "
-                                                  "directory")
+        raise ConfigError("<command line>", flag, f"cannot create {path}: {anc} is not a directory")
     try:
         os.rmdir(tempfile.mkdtemp(prefix=".boomdyn-probe-", dir=anc))
     except OSError as exc:
-        raise ConfigError("<command line>", flag, f"cannot write under {anc}: "
-                                                  f"{exc.strerror}") from None
+        raise ConfigError(
+            "<command line>", flag, f"cannot write under {anc}: {exc.strerror}"
+        ) from None
 
 
 def _terminate_as_exit(signum, frame):  # SIGTERM -> SystemExit: atomic writes clean up
@@ -54,8 +55,12 @@ def register_run(sub, add_common):
     p.add_argument("--backend", choices=("pinocchio", "kane"), default="pinocchio")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--view", action="store_true", help="show the run live in meshcat")
-    p.add_argument("--alas", metavar="FILE", help="fuzzy ALAS rule base TOML for the cases with "
-                                                  "alas = true (default: packaged alas.toml)")
+    p.add_argument(
+        "--alas",
+        metavar="FILE",
+        help="fuzzy ALAS rule base TOML for the cases with "
+        "alas = true (default: packaged alas.toml)",
+    )
     add_common(p)
     p.set_defaults(func=cmd_run)
 
@@ -116,8 +121,9 @@ def cmd_run(args) -> int:
         written.append(run)
 
     try:
-        srun = run_scenario(system, scen, tr, progress=progress, alas=alas,
-                            live=live.callback if live else None)
+        srun = run_scenario(
+            system, scen, tr, progress=progress, alas=alas, live=live.callback if live else None
+        )
         write_scenario(srun, out, plots=not args.no_plots)
         if live is not None and sys.stdin.isatty():
             print("run finished; the viewer stays open: Ctrl-C to close it", file=sys.stderr)
@@ -143,8 +149,10 @@ def fig6a_telescope_held(system, tr, srun):
     from .scenario import Scenario
 
     x_B_T = R_TB(float(tr.q[0]), float(tr.q[1]))[:, 0]
-    cases = tuple(replace(c, velocity=tuple(np.asarray(c.velocity) - np.dot(c.velocity, x_B_T)
-                                            * x_B_T)) for c in srun.scenario.cases)
+    cases = tuple(
+        replace(c, velocity=tuple(np.asarray(c.velocity) - np.dot(c.velocity, x_B_T) * x_B_T))
+        for c in srun.scenario.cases
+    )
     scen = Scenario(**{**srun.scenario.__dict__, "name": "fig6a_held", "cases": cases})
     held = run_scenario(system, scen, tr)
     runs = [r.result for r in held.runs]
@@ -155,42 +163,69 @@ def fig6a_telescope_held(system, tr, srun):
 def report(sruns: dict, findings: list, out: Path, supplement: list | None = None) -> str:
     """Markdown report of the study (deterministic: no wall times, no dates)."""
     tr = sruns["fig4"].trim.to_dict()
-    L = ["# boomdyn: the coupled-mode study of Yang, Yang & Lu (2017), reproduced", "",
-         "Built by `boomdyn study` (reference configuration, Pinocchio backend). Each section "
-         "gives the paper's figure quantities; CSV files per case and `summary.json` sit beside "
-         "the figures.", "", "## Trim (paper section 3)", "",
-         "| quantity | paper | boomdyn |", "|---|---|---|"]
+    L = [
+        "# boomdyn: the coupled-mode study of Yang, Yang & Lu (2017), reproduced",
+        "",
+        "Built by `boomdyn study` (reference configuration, Pinocchio backend). Each section "
+        "gives the paper's figure quantities; CSV files per case and `summary.json` sit beside "
+        "the figures.",
+        "",
+        "## Trim (paper section 3)",
+        "",
+        "| quantity | paper | boomdyn |",
+        "|---|---|---|",
+    ]
     for k, v in PAPER_TRIM.items():
         L.append(f"| {k} | {v} | {tr[k]:.3f} |")
-    L += [f"| nozzle load [N] | nearly zero | {max(abs(x) for x in tr['nozzle_load_N']):.1e} |",
-          f"| boom elevator [deg] | - | {tr['elevator_deg']:.3f} |",
-          f"| receiver thrust [N] | - | {tr['receiver_thrust_N']:.0f} |",
-          f"| F12x [N] (EB static, F0 = 1400 N) | - | {tr['f12x_N']:.0f} |", "",
-          "## Findings", "", "| check | the paper | boomdyn | holds |", "|---|---|---|---|"]
+    L += [
+        f"| nozzle load [N] | nearly zero | {max(abs(x) for x in tr['nozzle_load_N']):.1e} |",
+        f"| boom elevator [deg] | - | {tr['elevator_deg']:.3f} |",
+        f"| receiver thrust [N] | - | {tr['receiver_thrust_N']:.0f} |",
+        f"| F12x [N] (EB static, F0 = 1400 N) | - | {tr['f12x_N']:.0f} |",
+        "",
+        "## Findings",
+        "",
+        "| check | the paper | boomdyn | holds |",
+        "|---|---|---|---|",
+    ]
+
     def cell(text):
         return text.replace("|", "\\|")
 
     for f in findings:
-        L.append(f"| {f.key} | {cell(f.paper)} | {cell(f.ours)} | "
-                 f"{'yes' if f.holds else '**no**'} |")
-    L += ["", "The coupled system with an uncontrolled receiver is not fully stable: a slow "
-          "lateral divergence (about +0.09 +- 0.50j 1/s, doubling in 7.5 s) makes the larger "
-          "lateral cases reach the |phi| = 15 deg disconnect limit before 20 s. This is the "
-          "paper's own remark (theta and phi are not stabilized, section 3.3) and is explained "
-          "in docs/modes.md.", ""]
+        L.append(
+            f"| {f.key} | {cell(f.paper)} | {cell(f.ours)} | {'yes' if f.holds else '**no**'} |"
+        )
+    L += [
+        "",
+        "The coupled system with an uncontrolled receiver is not fully stable: a slow "
+        "lateral divergence (about +0.09 +- 0.50j 1/s, doubling in 7.5 s) makes the larger "
+        "lateral cases reach the |phi| = 15 deg disconnect limit before 20 s. This is the "
+        "paper's own remark (theta and phi are not stabilized, section 3.3) and is explained "
+        "in docs/modes.md.",
+        "",
+    ]
     L += list(supplement or [])
     for name, srun in sruns.items():
         s = srun.scenario
-        L += [f"## {name}: {s.title}", "", f"![{name}]({name}/{name}.png)", "",
-              "| case | status | switches | peak abs fx [N] | peak abs fy [N] | "
-              "peak abs fz [N] | end |", "|---|---|---|---|---|---|---|"]
+        L += [
+            f"## {name}: {s.title}",
+            "",
+            f"![{name}]({name}/{name}.png)",
+            "",
+            "| case | status | switches | peak abs fx [N] | peak abs fy [N] | "
+            "peak abs fz [N] | end |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for run in srun.runs:
             r = run.result
             import numpy as np
 
             pk = np.nanmax(np.abs(r.nozzle_load_B), axis=0)
-            L.append(f"| {run.case.name} | {r.status} | {len(r.switches())} | {pk[0]:.0f} | "
-                     f"{pk[1]:.0f} | {pk[2]:.0f} | {cell(r.message)} |")
+            L.append(
+                f"| {run.case.name} | {r.status} | {len(r.switches())} | {pk[0]:.0f} | "
+                f"{pk[1]:.0f} | {pk[2]:.0f} | {cell(r.message)} |"
+            )
         L.append("")
     return "\n".join(L) + "\n"
 
@@ -204,19 +239,20 @@ def cmd_study(args) -> int:
 
     tr = trim(system, raise_on_failure=True)
     signal.signal(signal.SIGTERM, _terminate_as_exit)
-    sruns, timing = {}, {}
+    sruns = {}
+    t0 = time.perf_counter()
     total = sum(len(s.cases) for s in scens)
     print(f"boomdyn study: {len(scens)} scenarios, {total} cases -> {out}/", file=sys.stderr)
     for s in scens:
         sr = run_scenario(system, s, tr, progress=print_progress)
         write_scenario(sr, out / s.name)
         sruns[s.name] = sr
-        timing[s.name] = {r.case.name: round(r.wall_time, 3) for r in sr.runs}
     findings = all_findings(sruns)
     a, b, held = fig6a_telescope_held(system, tr, sruns["fig6a"])
     fx0 = ", ".join(f"{r.result.nozzle_load_B[1, 0]:.0f}" for r in held.runs)
     supplement = [
-        "### fig6a with the telescope held at the start (supplementary)", "",
+        "### fig6a with the telescope held at the start (supplementary)",
+        "",
         "The conventions give the receiver's centre of mass the whole horizontal velocity, so "
         "its component along the boom starts the telescope sliding. Removing that component "
         "(the same three cases, velocity projected normal to the boom at trim, EB static at "
@@ -225,12 +261,21 @@ def cmd_study(args) -> int:
         "the last 5 s. Near trim the response is close to linear in the disturbance, so the "
         "loads of 0.1, -0.1 and -0.2 m/s scale with it from the first instant, and the "
         "longitudinal modes are damped, so they do not drift apart later. The paper's "
-        "'nearly the same at first' is not reproduced by either reading.", ""]
+        "'nearly the same at first' is not reproduced by either reading.",
+        "",
+    ]
     atomic_write_text(out / "report.md", report(sruns, findings, out, supplement))
-    atomic_write_text(out / "findings.json", json.dumps(
-        [f.__dict__ for f in findings], indent=2, sort_keys=True) + "\n")
-    atomic_write_text(out / "timing.json", json.dumps(timing, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(
+        out / "findings.json",
+        json.dumps([f.__dict__ for f in findings], indent=2, sort_keys=True) + "\n",
+    )
     bad = [f.key for f in findings if not f.holds]
-    print(f"report: {out / 'report.md'}; findings holding: {len(findings) - len(bad)}/"
-          f"{len(findings)}" + (f" (not: {', '.join(bad)})" if bad else ""), file=sys.stderr)
+    print(
+        f"report: {out / 'report.md'}; findings holding: {len(findings) - len(bad)}/"
+        f"{len(findings)}"
+        + (f" (not: {', '.join(bad)})" if bad else "")
+        + f"; {time.perf_counter() - t0:.1f} s (wall times go to stderr only: the outputs are "
+        "byte-identical from run to run)",
+        file=sys.stderr,
+    )
     return 0

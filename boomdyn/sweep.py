@@ -65,9 +65,21 @@ AXES = {
 }
 MAX_CASES = 100_000
 _KEYS = {"name", "title", "horizon_s", "output_dt_s", "base", "grid"}
-SUMMARY_COLUMNS = ("status", "t_end_s", "switches", "peak_abs_fx_N", "peak_abs_fy_N",
-                   "peak_abs_fz_N", "rms_fx_N", "rms_fy_N", "rms_fz_N", "peak_abs_dtheta_deg",
-                   "peak_abs_phi_deg", "rhs_calls", "message")
+SUMMARY_COLUMNS = (
+    "status",
+    "t_end_s",
+    "switches",
+    "peak_abs_fx_N",
+    "peak_abs_fy_N",
+    "peak_abs_fz_N",
+    "rms_fx_N",
+    "rms_fy_N",
+    "rms_fz_N",
+    "peak_abs_dtheta_deg",
+    "peak_abs_phi_deg",
+    "rhs_calls",
+    "message",
+)
 
 
 @dataclass(frozen=True)
@@ -131,11 +143,19 @@ def parse_sweep(d: dict, src: str) -> Sweep:
     if n > MAX_CASES:
         raise ConfigError(src, "grid", f"{n} cases; at most {MAX_CASES} per sweep")
     width = len(str(n - 1))
-    cases = tuple(parse_case(_case_dict(base, axes, combo), src, f"case {k}",
-                             name=f"case_{k:0{width}d}")
-                  for k, combo in enumerate(itertools.product(*(v for _, v in axes))))
-    scen = Scenario(name=name, title=title, horizon=horizon, output_dt=dt,
-                    plot=tuple(SCENARIO_DEFAULTS["plot"]), cases=cases, source=src)
+    cases = tuple(
+        parse_case(_case_dict(base, axes, combo), src, f"case {k}", name=f"case_{k:0{width}d}")
+        for k, combo in enumerate(itertools.product(*(v for _, v in axes)))
+    )
+    scen = Scenario(
+        name=name,
+        title=title,
+        horizon=horizon,
+        output_dt=dt,
+        plot=tuple(SCENARIO_DEFAULTS["plot"]),
+        cases=cases,
+        source=src,
+    )
     return Sweep(name=name, title=title, axes=tuple(axes), scenario=scen, source=src)
 
 
@@ -150,13 +170,20 @@ def summary_row(result, trim_theta: float) -> dict:
     rms = np.sqrt(np.mean(np.nan_to_num(result.nozzle_load_B) ** 2, axis=0))
     q = np.nan_to_num(result.q)
     return dict(
-        status=result.status, t_end_s=float(result.t[-1]), switches=len(result.switches()),
-        peak_abs_fx_N=float(nl[:, 0].max()), peak_abs_fy_N=float(nl[:, 1].max()),
-        peak_abs_fz_N=float(nl[:, 2].max()), rms_fx_N=float(rms[0]), rms_fy_N=float(rms[1]),
+        status=result.status,
+        t_end_s=float(result.t[-1]),
+        switches=len(result.switches()),
+        peak_abs_fx_N=float(nl[:, 0].max()),
+        peak_abs_fy_N=float(nl[:, 1].max()),
+        peak_abs_fz_N=float(nl[:, 2].max()),
+        rms_fx_N=float(rms[0]),
+        rms_fy_N=float(rms[1]),
         rms_fz_N=float(rms[2]),
         peak_abs_dtheta_deg=float(np.max(np.abs(q[:, 1] - trim_theta)) * 180.0 / math.pi),
         peak_abs_phi_deg=float(np.max(np.abs(q[:, 0])) * 180.0 / math.pi),
-        rhs_calls=int(result.nfev), message=result.message)
+        rhs_calls=int(result.nfev),
+        message=result.message,
+    )
 
 
 # ------------------------------------------------------------------ workers
@@ -173,8 +200,7 @@ def _init_worker(sweep: Sweep, config, urdf, backend: str, alas_path) -> None:
     system = System.build(config, urdf, backend=backend)
     ba = system.config.boom_aero
     alas = load_alas(alas_path, rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
-    _STATE.update(sweep=sweep, system=system, trim=trim(system, raise_on_failure=True),
-                  alas=alas)
+    _STATE.update(sweep=sweep, system=system, trim=trim(system, raise_on_failure=True), alas=alas)
 
 
 def _run_one(k: int) -> dict:
@@ -185,8 +211,16 @@ def _run_one(k: int) -> dict:
     return summary_row(run.result, float(tr.q[1]))
 
 
-def run_sweep(sweep: Sweep, *, config=None, urdf=None, backend: str = "pinocchio",
-              alas_path=None, workers: int = 1, progress=None) -> list:
+def run_sweep(
+    sweep: Sweep,
+    *,
+    config=None,
+    urdf=None,
+    backend: str = "pinocchio",
+    alas_path=None,
+    workers: int = 1,
+    progress=None,
+) -> list:
     """Run every case; returns the summary rows in case order.
 
     ``workers`` > 1 runs the cases in that many worker processes: forked from this one after the
@@ -210,8 +244,11 @@ def run_sweep(sweep: Sweep, *, config=None, urdf=None, backend: str = "pinocchio
             if "fork" in multiprocessing.get_all_start_methods():
                 pool = dict(mp_context=multiprocessing.get_context("fork"))
             else:
-                pool = dict(mp_context=multiprocessing.get_context("spawn"),
-                            initializer=_init_worker, initargs=args)
+                pool = dict(
+                    mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_init_worker,
+                    initargs=args,
+                )
             chunk = max(1, min(8, n // (8 * workers)))  # small: an interrupt waits for one
             ex = ProcessPoolExecutor(workers, **pool)
             try:
@@ -239,8 +276,13 @@ def to_csv(sweep: Sweep, rows: list) -> str:
         return repr(x) if isinstance(x, float) else x
 
     for k, row in enumerate(rows):
-        w.writerow([sweep.scenario.cases[k].name, *(cell(x) for x in sweep.grid_values(k)),
-                    *(cell(row[c]) for c in SUMMARY_COLUMNS)])
+        w.writerow(
+            [
+                sweep.scenario.cases[k].name,
+                *(cell(x) for x in sweep.grid_values(k)),
+                *(cell(row[c]) for c in SUMMARY_COLUMNS),
+            ]
+        )
     return buf.getvalue()
 
 
@@ -285,8 +327,10 @@ def cmd_sweep(args) -> int:
     load_alas(args.alas, rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
     tr = trim(system, raise_on_failure=True)
     n = len(sweep.scenario.cases)
-    print(f"boomdyn sweep {sweep.name}: {n} cases on {args.workers} worker(s) -> {out}/",
-          file=sys.stderr)
+    print(
+        f"boomdyn sweep {sweep.name}: {n} cases on {args.workers} worker(s) -> {out}/",
+        file=sys.stderr,
+    )
     step = max(1, n // 20)
 
     def progress(done, total):
@@ -300,17 +344,40 @@ def cmd_sweep(args) -> int:
     def write(rows, note):
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "sweep.csv", to_csv(sweep, rows))
-        counts = {s: sum(r["status"] == s for r in rows)
-                  for s in ("completed", "disconnect", "failed")}
-        atomic_write_text(out / "sweep.json", json.dumps(dict(
-            name=sweep.name, title=sweep.title, source=sweep.source, cases=n,
-            finished=len(rows), note=note, statuses=counts, horizon_s=sweep.scenario.horizon,
-            axes={a: list(v) for a, v in sweep.axes}, trim=tr.to_dict()),
-            indent=2, sort_keys=True) + "\n")
+        counts = {
+            s: sum(r["status"] == s for r in rows) for s in ("completed", "disconnect", "failed")
+        }
+        atomic_write_text(
+            out / "sweep.json",
+            json.dumps(
+                dict(
+                    name=sweep.name,
+                    title=sweep.title,
+                    source=sweep.source,
+                    cases=n,
+                    finished=len(rows),
+                    note=note,
+                    statuses=counts,
+                    horizon_s=sweep.scenario.horizon,
+                    axes={a: list(v) for a, v in sweep.axes},
+                    trim=tr.to_dict(),
+                ),
+                indent=2,
+                sort_keys=True,
+            )
+            + "\n",
+        )
 
     try:
-        rows = run_sweep(sweep, config=args.config, urdf=args.urdf, backend=args.backend,
-                         alas_path=args.alas, workers=args.workers, progress=progress)
+        rows = run_sweep(
+            sweep,
+            config=args.config,
+            urdf=args.urdf,
+            backend=args.backend,
+            alas_path=args.alas,
+            workers=args.workers,
+            progress=progress,
+        )
     except (KeyboardInterrupt, SystemExit) as exc:
         done = getattr(exc, "partial_rows", [])
         write(done, f"interrupted after {len(done)} of {n} cases")

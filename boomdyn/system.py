@@ -31,20 +31,25 @@ def nominal_coordinates(config: Config, geometry) -> tuple[np.ndarray, float]:
     R_TR = np.array([[ca, 0.0, sa], [0.0, 1.0, 0.0], [-sa, 0.0, ca]])
     rp = config.receiver_position
     target = np.array(geometry.p_TP_T) + np.array([rp.x, rp.y, rp.z])
-    return coordinates_from_receiver_pose(target, R_TR, geometry.p_TP_T, geometry.L_FB,
-                                          geometry.p_NR_R), alpha
+    return coordinates_from_receiver_pose(
+        target, R_TR, geometry.p_TP_T, geometry.L_FB, geometry.p_NR_R
+    ), alpha
 
 
 def reach_problems(q, env) -> list:
     """Why coordinates q lie outside the coupled-mode envelope (empty if inside)."""
     out = []
     if not (env.l_min <= q[I_L] <= env.l_max):
-        out.append(f"needs l = {q[I_L]:.2f} m, outside the coupled-mode limits "
-                   f"{env.l_min:g} ... {env.l_max:g} m")
+        out.append(
+            f"needs l = {q[I_L]:.2f} m, outside the coupled-mode limits "
+            f"{env.l_min:g} ... {env.l_max:g} m"
+        )
     th = q[COORDINATES.index("theta")]
     if not (env.theta_min <= th <= env.theta_max):
-        out.append(f"needs theta = {th / DEG:.1f} deg, outside {env.theta_min / DEG:g} ... "
-                   f"{env.theta_max / DEG:g} deg")
+        out.append(
+            f"needs theta = {th / DEG:.1f} deg, outside {env.theta_min / DEG:g} ... "
+            f"{env.theta_max / DEG:g} deg"
+        )
     ph = q[COORDINATES.index("phi")]
     if abs(ph) > env.phi_max:
         out.append(f"needs |phi| = {abs(ph) / DEG:.1f} deg > {env.phi_max / DEG:g} deg")
@@ -57,9 +62,12 @@ def check_reachable(config: Config, geometry, source: str) -> None:
     problems = reach_problems(q, config.envelope)
     if problems:
         rp = config.receiver_position
-        raise ConfigError(source, "receiver_position",
-                          f"unreachable with the boom at ({rp.x:g}, {rp.y:g}, {rp.z:g}) m: "
-                          + "; ".join(problems))
+        raise ConfigError(
+            source,
+            "receiver_position",
+            f"unreachable with the boom at ({rp.x:g}, {rp.y:g}, {rp.z:g}) m: "
+            + "; ".join(problems),
+        )
 
 
 def check_against_model(config: Config, geometry, source: str, urdf_source: str) -> None:
@@ -77,17 +85,27 @@ def check_against_model(config: Config, geometry, source: str, urdf_source: str)
     for key, value, joint, unit, scale in checks:
         lo, hi = lim[joint]
         if not lo <= value <= hi:
-            shown = f"{value / scale:g}" if joint != "phi" else f"-{env.phi_max / scale:g} ... " \
-                f"{env.phi_max / scale:g}"
-            raise ConfigError(source, key, f"{shown} {unit} lies outside joint "
-                                           f"{joint}'s limits {lo / scale:g} ... {hi / scale:g} "
-                                           f"{unit} in {urdf_source}")
+            shown = (
+                f"{value / scale:g}"
+                if joint != "phi"
+                else f"-{env.phi_max / scale:g} ... {env.phi_max / scale:g}"
+            )
+            raise ConfigError(
+                source,
+                key,
+                f"{shown} {unit} lies outside joint "
+                f"{joint}'s limits {lo / scale:g} ... {hi / scale:g} "
+                f"{unit} in {urdf_source}",
+            )
     for name in ("elevator", "rudder"):
         arm = getattr(config.boom_aero, name).arm
         if arm > geometry.L_FB:
-            raise ConfigError(source, f"boom_aero.{name}.arm_m",
-                              f"{arm:g} m lies beyond the fixed boom's aft end at "
-                              f"{geometry.L_FB:g} m (URDF joint l origin, {urdf_source})")
+            raise ConfigError(
+                source,
+                f"boom_aero.{name}.arm_m",
+                f"{arm:g} m lies beyond the fixed boom's aft end at "
+                f"{geometry.L_FB:g} m (URDF joint l origin, {urdf_source})",
+            )
 
 
 @dataclass
@@ -108,8 +126,13 @@ class System:
     plant: Plant
 
     @classmethod
-    def build(cls, config: Config | str | Path | None = None, urdf: str | Path | None = None,
-              aero: bool = True, backend: str = "pinocchio") -> System:
+    def build(
+        cls,
+        config: Config | str | Path | None = None,
+        urdf: str | Path | None = None,
+        aero: bool = True,
+        backend: str = "pinocchio",
+    ) -> System:
         """Build from a Config (or a TOML path, or None for the reference configuration).
 
         ``backend``: "pinocchio" or "kane" (the analytic cross-check model).
@@ -124,14 +147,23 @@ class System:
             check_against_model(cfg, model.geometry, source, mb.source)
             check_reachable(cfg, model.geometry, source)
         src = AeroSource(cfg, model.geometry) if aero else None
-        return cls(config=cfg, model=model, aero=src, plant=Plant(model, aero=src,
-                                                                  backend=backend))
+        return cls(config=cfg, model=model, aero=src, plant=Plant(model, aero=src, backend=backend))
 
-    def with_condition(self, flight: FlightCondition | None = None,
-                       receiver_position: ReceiverPosition | None = None) -> System:
+    def with_condition(
+        self,
+        flight: FlightCondition | None = None,
+        receiver_position: ReceiverPosition | None = None,
+    ) -> System:
         """Same model, another flight condition or receiver position."""
-        cfg = replace(self.config, flight=flight or self.config.flight,
-                      receiver_position=receiver_position or self.config.receiver_position)
+        cfg = replace(
+            self.config,
+            flight=flight or self.config.flight,
+            receiver_position=receiver_position or self.config.receiver_position,
+        )
         src = AeroSource(cfg, self.model.geometry) if self.aero is not None else None
-        return System(config=cfg, model=self.model, aero=src,
-                      plant=Plant(self.model, aero=src, backend=self.plant.backend))
+        return System(
+            config=cfg,
+            model=self.model,
+            aero=src,
+            plant=Plant(self.model, aero=src, backend=self.plant.backend),
+        )

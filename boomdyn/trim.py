@@ -59,9 +59,12 @@ class TrimResult:
 
     def to_dict(self) -> dict:
         """JSON-ready summary (degrees at the boundary, unit in each name)."""
-        d = {f"{n}_deg" if n != "l" else "l_m": (float(self.q[i] / DEG) if n != "l"
-                                                  else float(self.q[i]))
-             for i, n in enumerate(COORDINATES)}
+        d = {
+            f"{n}_deg" if n != "l" else "l_m": (
+                float(self.q[i] / DEG) if n != "l" else float(self.q[i])
+            )
+            for i, n in enumerate(COORDINATES)
+        }
         r = self.inputs.receiver
         d.update(
             nozzle_load_N=[float(x) for x in self.nozzle_load_B],
@@ -83,13 +86,21 @@ class TrimResult:
 
 
 def _inputs_from(x, alpha):
-    return Inputs(boom_elevator=x[6], boom_rudder=x[7],
-                  receiver=dict(elevator=x[8], aileron=x[9], rudder=x[10], thrust=x[11],
-                                alpha_ref=alpha))
+    return Inputs(
+        boom_elevator=x[6],
+        boom_rudder=x[7],
+        receiver=dict(elevator=x[8], aileron=x[9], rudder=x[10], thrust=x[11], alpha_ref=alpha),
+    )
 
 
-def trim(system: System, flight=None, receiver_position=None, *, raise_on_failure=False,
-         tol: float = 1e-10) -> TrimResult:
+def trim(
+    system: System,
+    flight=None,
+    receiver_position=None,
+    *,
+    raise_on_failure=False,
+    tol: float = 1e-10,
+) -> TrimResult:
     """Trim the coupled system.
 
     Parameters
@@ -117,18 +128,28 @@ def trim(system: System, flight=None, receiver_position=None, *, raise_on_failur
     # first guess: receiver level at the free-receiver angle of attack, geometry by inverse
     # kinematics, surfaces at zero, thrust = drag
     ra = cfg.receiver_aero
-    qbar = 0.5 * src.rho * src.speed ** 2
+    qbar = 0.5 * src.rho * src.speed**2
     CL = W3 / (qbar * ra.S)
     q0, alpha0 = nominal_coordinates(cfg, g)
     problems = reach_problems(q0, env)
     if problems:
-        msg = ("receiver position unreachable with the boom: " + "; ".join(problems)
-               + f" (receiver at x = {rp.x:g}, y = {rp.y:g}, z = {rp.z:g} m from the pivot)")
+        msg = (
+            "receiver position unreachable with the boom: "
+            + "; ".join(problems)
+            + f" (receiver at x = {rp.x:g}, y = {rp.y:g}, z = {rp.z:g} m from the pivot)"
+        )
         if raise_on_failure:
             raise TrimError(msg)
-        return TrimResult(q=q0, inputs=_inputs_from(np.zeros(12), alpha0), alpha=alpha0,
-                          nozzle_load_B=np.full(3, np.nan), f12x=math.nan,
-                          max_abs_acceleration=math.inf, success=False, message=msg)
+        return TrimResult(
+            q=q0,
+            inputs=_inputs_from(np.zeros(12), alpha0),
+            alpha=alpha0,
+            nozzle_load_B=np.full(3, np.nan),
+            f12x=math.nan,
+            max_abs_acceleration=math.inf,
+            success=False,
+            message=msg,
+        )
     CD = ra.CD0 + ra.CD1 * CL + ra.CD2 * CL * CL
     x0 = np.r_[q0, 0.0, 0.0, -(ra.Cm0 + ra.Cma * alpha0) / ra.Cmde, 0.0, 0.0, qbar * ra.S * CD]
 
@@ -158,9 +179,17 @@ def trim(system: System, flight=None, receiver_position=None, *, raise_on_failur
         if np.max(np.abs(residual(x_sym))) <= np.max(np.abs(residual(x))) * 10 + 1e-14:
             x = x_sym
     out, p, R_TR, alpha, inp = evaluate(x)
-    res = TrimResult(q=x[:6].copy(), inputs=inp, alpha=alpha, nozzle_load_B=out.nozzle_load_B,
-                     f12x=out.f12x, max_abs_acceleration=float(np.max(np.abs(out.qdd))),
-                     success=False, message="", solver=sol)
+    res = TrimResult(
+        q=x[:6].copy(),
+        inputs=inp,
+        alpha=alpha,
+        nozzle_load_B=out.nozzle_load_B,
+        f12x=out.f12x,
+        max_abs_acceleration=float(np.max(np.abs(out.qdd))),
+        success=False,
+        message="",
+        solver=sol,
+    )
     problems = []
     # hybr may stop with "no further improvement" at the rounding floor: judge by the residuals
     r_max = float(np.max(np.abs(residual(x))))
@@ -168,22 +197,31 @@ def trim(system: System, flight=None, receiver_position=None, *, raise_on_failur
         why = sol.message.replace("\n", " ")
         problems.append(f"did not converge (largest residual {r_max:.2e}; solver: {why})")
     problems += reach_problems(res.q, env)
-    lim = [(x[6], cfg.boom_aero.elevator.limit, "boom elevator"),
-           (x[7], cfg.boom_aero.rudder.limit, "boom rudder"),
-           (x[8], ra.de_limit, "receiver elevator"), (x[9], ra.da_limit, "receiver aileron"),
-           (x[10], ra.dr_limit, "receiver rudder")]
+    lim = [
+        (x[6], cfg.boom_aero.elevator.limit, "boom elevator"),
+        (x[7], cfg.boom_aero.rudder.limit, "boom rudder"),
+        (x[8], ra.de_limit, "receiver elevator"),
+        (x[9], ra.da_limit, "receiver aileron"),
+        (x[10], ra.dr_limit, "receiver rudder"),
+    ]
     for val, limit, name in lim:
         if abs(val) > limit:
             problems.append(f"{name} {val / DEG:.2f} deg beyond its limit {limit / DEG:g} deg")
     if not (0.0 < x[11] <= ra.thrust_max):
         problems.append(f"thrust {x[11]:.0f} N outside 0 ... {ra.thrust_max:.0f} N")
     if abs(res.f12x) >= system.model.friction.F0:
-        problems.append(f"|F12x| = {abs(res.f12x):.0f} N >= F0 = "
-                        f"{system.model.friction.F0:.0f} N: the EB cannot hold statically")
+        problems.append(
+            f"|F12x| = {abs(res.f12x):.0f} N >= F0 = "
+            f"{system.model.friction.F0:.0f} N: the EB cannot hold statically"
+        )
     res.success = not problems
     res.message = "trimmed" if res.success else "trim failed: " + "; ".join(problems)
-    res.extra = dict(altitude_m=cfg.flight.altitude, mach=cfg.flight.mach,
-                     airspeed_m_s=src.speed, receiver_position_m=[rp.x, rp.y, rp.z])
+    res.extra = dict(
+        altitude_m=cfg.flight.altitude,
+        mach=cfg.flight.mach,
+        airspeed_m_s=src.speed,
+        receiver_position_m=[rp.x, rp.y, rp.z],
+    )
     if raise_on_failure and not res.success:
         raise TrimError(res.message)
     return res

@@ -55,9 +55,8 @@ def build(p_TP_T, L_FB, p_PA_B, p_NE_B, p_NR_R):
         vals = [np.array(x, dtype=float) for x in vals]
         res = []
         for k in range(3):
-            p, v, a, w, wd, R = vals[6 * k: 6 * k + 6]
-            res.append(dict(p=p.ravel(), v=v.ravel(), a=a.ravel(), w=w.ravel(), wd=wd.ravel(),
-                            R=R))
+            p, v, a, w, wd, R = vals[6 * k : 6 * k + 6]
+            res.append(dict(p=p.ravel(), v=v.ravel(), a=a.ravel(), w=w.ravel(), wd=wd.ravel(), R=R))
         return res
 
     return kin

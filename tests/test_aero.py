@@ -101,8 +101,9 @@ def test_quadrature_converges_with_rotation(cfg):
 
 @pytest.fixture(scope="module")
 def receiver(cfg):
-    return StabilityDerivativeReceiver(cfg.receiver_aero, cfg.augmentation.__class__(
-        enabled=False, k_alpha=0, k_q=0, k_p=0, k_r=0))
+    return StabilityDerivativeReceiver(
+        cfg.receiver_aero, cfg.augmentation.__class__(enabled=False, k_alpha=0, k_q=0, k_p=0, k_r=0)
+    )
 
 
 def _ctrl(**kw):
@@ -113,8 +114,9 @@ def _ctrl(**kw):
 
 def _coeffs(rx, cfg, alpha=0.03, beta=0.0, om=(0, 0, 0), V=221.5, **ctrl):
     rho = 0.66
-    v = V * np.array([math.cos(alpha) * math.cos(beta), math.sin(beta),
-                      math.sin(alpha) * math.cos(beta)])
+    v = V * np.array(
+        [math.cos(alpha) * math.cos(beta), math.sin(beta), math.sin(alpha) * math.cos(beta)]
+    )
     F, M = rx.wrench(v, np.array(om, float), rho, _ctrl(**ctrl))
     a = cfg.receiver_aero
     qS = 0.5 * rho * V * V * a.S
@@ -122,9 +124,14 @@ def _coeffs(rx, cfg, alpha=0.03, beta=0.0, om=(0, 0, 0), V=221.5, **ctrl):
     ca, sa = math.cos(alpha), math.sin(alpha)
     L = -(-sa * F[0] + ca * F[2]) if beta == 0 else None
     D = -(ca * F[0] + sa * F[2]) if beta == 0 else None
-    return dict(CL=L / qS if L is not None else None, CD=D / qS if D is not None else None,
-                CY=F[1] / qS, Cl=M[0] / (qS * a.b), Cm=M[1] / (qS * a.cbar),
-                Cn=M[2] / (qS * a.b))
+    return dict(
+        CL=L / qS if L is not None else None,
+        CD=D / qS if D is not None else None,
+        CY=F[1] / qS,
+        Cl=M[0] / (qS * a.b),
+        Cm=M[1] / (qS * a.cbar),
+        Cn=M[2] / (qS * a.b),
+    )
 
 
 def test_receiver_signs(receiver, cfg):
@@ -135,12 +142,24 @@ def test_receiver_signs(receiver, cfg):
     assert _coeffs(receiver, cfg, alpha=0.06)["Cm"] < _coeffs(receiver, cfg)["Cm"]  # stable
 
 
-@pytest.mark.parametrize("coef,var,key", [
-    ("CL", "alpha", "CLa"), ("Cm", "alpha", "Cma"), ("CL", "elevator", "CLde"),
-    ("Cm", "elevator", "Cmde"), ("CY", "beta", "CYb"), ("Cl", "beta", "Clb"),
-    ("Cn", "beta", "Cnb"), ("Cl", "aileron", "Clda"), ("Cn", "rudder", "Cndr"),
-    ("CY", "rudder", "CYdr"), ("Cl", "p", "Clp"), ("Cn", "r", "Cnr"), ("Cm", "q", "Cmq"),
-])
+@pytest.mark.parametrize(
+    "coef,var,key",
+    [
+        ("CL", "alpha", "CLa"),
+        ("Cm", "alpha", "Cma"),
+        ("CL", "elevator", "CLde"),
+        ("Cm", "elevator", "Cmde"),
+        ("CY", "beta", "CYb"),
+        ("Cl", "beta", "Clb"),
+        ("Cn", "beta", "Cnb"),
+        ("Cl", "aileron", "Clda"),
+        ("Cn", "rudder", "Cndr"),
+        ("CY", "rudder", "CYdr"),
+        ("Cl", "p", "Clp"),
+        ("Cn", "r", "Cnr"),
+        ("Cm", "q", "Cmq"),
+    ],
+)
 def test_receiver_derivatives_by_finite_differences(receiver, cfg, coef, var, key):
     a = cfg.receiver_aero
     V, h = 221.5, 1e-6

@@ -15,17 +15,20 @@ def alas():
     return load_alas()
 
 
-@pytest.mark.parametrize("fz,expected_fraction", [
-    (0.0, 0.0),          # ZE only
-    (250.0, -0.25),      # x = 0.25: PS fully -> NS singleton
-    (425.0, -0.425),     # x = 0.425: PS 0.5, PM 0.5 -> (-0.25 - 0.6) / 2
-    (600.0, -0.6),       # PM
-    (800.0, -0.8),       # PM 0.5, PB 0.5 -> (-0.6 - 1.0) / 2
-    (1000.0, -1.0),      # PB
-    (5000.0, -1.0),      # saturated input
-    (-125.0, 0.125),     # ZE 0.5, NS 0.5 -> (0 + 0.25) / 2
-    (-700.0, 0.7),       # NM 0.75, NB 0.25 -> 0.75*0.6 + 0.25*1.0
-])
+@pytest.mark.parametrize(
+    "fz,expected_fraction",
+    [
+        (0.0, 0.0),  # ZE only
+        (250.0, -0.25),  # x = 0.25: PS fully -> NS singleton
+        (425.0, -0.425),  # x = 0.425: PS 0.5, PM 0.5 -> (-0.25 - 0.6) / 2
+        (600.0, -0.6),  # PM
+        (800.0, -0.8),  # PM 0.5, PB 0.5 -> (-0.6 - 1.0) / 2
+        (1000.0, -1.0),  # PB
+        (5000.0, -1.0),  # saturated input
+        (-125.0, 0.125),  # ZE 0.5, NS 0.5 -> (0 + 0.25) / 2
+        (-700.0, 0.7),  # NM 0.75, NB 0.25 -> 0.75*0.6 + 0.25*1.0
+    ],
+)
 def test_elevator_rate_hand_computed(alas, fz, expected_fraction):
     re, rr = alas.rates(0.0, 0.0, fz, 0.0, 0.0)
     assert re == pytest.approx(expected_fraction * alas.max_rate, abs=1e-12)
@@ -46,8 +49,9 @@ def test_max_rate_within_surface_limits(tmp_path):
     from boomdyn.alas import default_alas_path
 
     p = tmp_path / "fast.toml"
-    p.write_text(default_alas_path().read_text().replace("max_rate_deg_s = 20.0",
-                                                         "max_rate_deg_s = 45.0"))
+    p.write_text(
+        default_alas_path().read_text().replace("max_rate_deg_s = 20.0", "max_rate_deg_s = 45.0")
+    )
     with pytest.raises(ConfigError, match="max_rate_deg_s.*rate limit"):
         load_alas(p, rate_limits=(30 * DEG, 30 * DEG))
 
@@ -74,15 +78,21 @@ def test_cli_alas_rule_base_file(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(ref.replace("load_scale_N", "load_scal_N"))
     cmd = [sys.executable, "-m", "boomdyn.cli", "run", "fig7", "--no-plots", "--out"]
-    p = subprocess.run(cmd + [str(tmp_path / "o1"), "--alas", str(bad)], capture_output=True,
-                       text=True)
+    p = subprocess.run(
+        cmd + [str(tmp_path / "o1"), "--alas", str(bad)], capture_output=True, text=True
+    )
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
     assert "did you mean 'load_scale_N'" in p.stderr and not (tmp_path / "o1").exists()
     slow = tmp_path / "slow.toml"
     slow.write_text(ref.replace("max_rate_deg_s = 20.0", "max_rate_deg_s = 2.0"))
     for out, extra in (("o2", []), ("o3", ["--alas", str(slow)])):
         subprocess.run(cmd + [str(tmp_path / out), *extra], check=True, capture_output=True)
-    rms = {o: {c["case"]: c["rms_fz_N"] for c in
-               json.loads((tmp_path / o / "summary.json").read_text())} for o in ("o2", "o3")}
+    rms = {
+        o: {
+            c["case"]: c["rms_fz_N"]
+            for c in json.loads((tmp_path / o / "summary.json").read_text())
+        }
+        for o in ("o2", "o3")
+    }
     assert rms["o2"]["without_alas"] == rms["o3"]["without_alas"]
     assert rms["o3"]["with_alas"] > 1.5 * rms["o2"]["with_alas"]

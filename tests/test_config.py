@@ -51,8 +51,12 @@ BAD = [
     (("boom_aero", "fairing_diameter_m"), 0.0, "boom_aero.fairing_diameter_m", "> 0"),
     (("boom_aero", "quadrature_points"), 2.5, "boom_aero.quadrature_points", "whole number"),
     (("boom_aero", "elevator", "area_m2"), -2.2, "boom_aero.elevator.area_m2", "> 0"),
-    (("boom_aero", "elevator", "limit_deg"), True, "boom_aero.elevator.limit_deg",
-     "expected a number"),
+    (
+        ("boom_aero", "elevator", "limit_deg"),
+        True,
+        "boom_aero.elevator.limit_deg",
+        "expected a number",
+    ),
     (("receiver_aero", "S_m2"), 0.0, "receiver_aero.S_m2", "> 0"),
     (("receiver_aero", "CLa_per_rad"), 3.6, "receiver_aero.CLa_per_rad", "unknown key"),
     (("augmentation", "enabled"), "yes", "augmentation.enabled", "true or false"),
@@ -73,8 +77,11 @@ def test_bad_values_name_key_and_reason(path, value, key, reason):
 def test_cli_config_errors_exit_2(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text(reference_config_path().read_text().replace("mach = 0.7", "mach = 1.3"))
-    out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "trim", "--config", str(p)],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "trim", "--config", str(p)],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 2
     assert out.stderr.count("\n") == 1 and "flight.mach" in out.stderr and str(p) in out.stderr
     assert out.stdout == ""

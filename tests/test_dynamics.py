@@ -97,8 +97,9 @@ def test_compound_joints_give_same_dynamics(model):
         M2 = np.triu(d2.M) + np.triu(d2.M, 1).T
         M2 = M2[np.ix_(perm2, perm2)]
         assert np.allclose(M1, M2, rtol=1e-12, atol=1e-9 * np.max(np.abs(M1)))
-        a1 = model.from_pin(pin.aba(model.model, model.data, model.to_pin(q), model.to_pin(v),
-                                    model.to_pin(tau)))
+        a1 = model.from_pin(
+            pin.aba(model.model, model.data, model.to_pin(q), model.to_pin(v), model.to_pin(tau))
+        )
         a2 = pin.aba(m2, d2, q[inv2], v[inv2], tau[inv2])[perm2]
         assert np.allclose(a1, a2, rtol=1e-10, atol=1e-10 * max(1, np.max(np.abs(a1))))
 

@@ -45,8 +45,12 @@ def test_inverse_kinematics_round_trip(model):
     g = model.geometry
     rng = np.random.default_rng(3)
     for _ in range(300):
-        q = np.r_[rng.uniform(-0.3, 0.3), rng.uniform(0.3, 0.8), rng.uniform(0.2, 5.5),
-                  rng.uniform(-0.5, 0.5, 3)]
+        q = np.r_[
+            rng.uniform(-0.3, 0.3),
+            rng.uniform(0.3, 0.8),
+            rng.uniform(0.2, 5.5),
+            rng.uniform(-0.5, 0.5, 3),
+        ]
         p, R = receiver_pose_T(q, g.p_TP_T, g.L_FB, g.p_NR_R)
         q2 = coordinates_from_receiver_pose(p, R, g.p_TP_T, g.L_FB, g.p_NR_R)
         assert np.allclose(q, q2, atol=1e-11)

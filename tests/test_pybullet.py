@@ -16,11 +16,18 @@ def bullet():
     from boomdyn.model import default_urdf_path
 
     cid = p.connect(p.DIRECT)
-    rid = p.loadURDF(str(default_urdf_path()), useFixedBase=True,
-                     flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+    rid = p.loadURDF(
+        str(default_urdf_path()),
+        useFixedBase=True,
+        flags=p.URDF_USE_INERTIA_FROM_FILE,
+        physicsClientId=cid,
+    )
     p.setGravity(0.0, 0.0, 9.80665, physicsClientId=cid)  # S_T is z-down
-    joints = [j for j in range(p.getNumJoints(rid, physicsClientId=cid))
-              if p.getJointInfo(rid, j, physicsClientId=cid)[2] != p.JOINT_FIXED]
+    joints = [
+        j
+        for j in range(p.getNumJoints(rid, physicsClientId=cid))
+        if p.getJointInfo(rid, j, physicsClientId=cid)[2] != p.JOINT_FIXED
+    ]
     names = [p.getJointInfo(rid, j, physicsClientId=cid)[1].decode() for j in joints]
     yield cid, rid, joints, names
     p.disconnect(cid)
@@ -55,11 +62,16 @@ def test_mass_matrix_and_inverse_dynamics_agree(bullet):
         M = pin.crba(pm, d, qp)
         M = np.triu(M) + np.triu(M, 1).T
         tau = pin.rnea(pm, d, qp, vp, ap)
-        Mb = np.array(p.calculateMassMatrix(rid, [float(q[i]) for i in order],
-                                            physicsClientId=cid))
-        taub = np.array(p.calculateInverseDynamics(
-            rid, [float(q[i]) for i in order], [float(v[i]) for i in order],
-            [float(a[i]) for i in order], physicsClientId=cid))
+        Mb = np.array(p.calculateMassMatrix(rid, [float(q[i]) for i in order], physicsClientId=cid))
+        taub = np.array(
+            p.calculateInverseDynamics(
+                rid,
+                [float(q[i]) for i in order],
+                [float(v[i]) for i in order],
+                [float(a[i]) for i in order],
+                physicsClientId=cid,
+            )
+        )
         P = np.array([mb.perm[i] for i in order])  # bullet k -> pinocchio index
         assert np.max(np.abs(Mb - M[np.ix_(P, P)])) <= 1e-9 * np.max(np.abs(M))
         assert np.max(np.abs(taub - tau[P])) <= 1e-9 * max(1.0, np.max(np.abs(tau)))

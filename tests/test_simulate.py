@@ -25,8 +25,12 @@ def _disturbed():
 def test_energy_conserved_moving_60s():
     """Aero and friction off, gravity on, EB moving: 60 s keep energy to 1e-8 of the KE swing."""
     m = boomdyn.CoupledModel.from_urdf(friction=(0.0, 0.0))
-    r = simulate(Plant(m), _disturbed(), 60.0,
-                 options=SimOptions(eb_mode="moving", rtol=1e-11, atol=1e-11, output_dt=0.05))
+    r = simulate(
+        Plant(m),
+        _disturbed(),
+        60.0,
+        options=SimOptions(eb_mode="moving", rtol=1e-11, atol=1e-11, output_dt=0.05),
+    )
     assert r.status == "completed", r.message
     E, KE = _energy_series(m, r)
     assert np.ptp(KE) > 1e3  # the run really moves
@@ -36,8 +40,12 @@ def test_energy_conserved_moving_60s():
 def test_energy_conserved_static_60s():
     """EB locked: the locked joint does no work, so energy is conserved too."""
     m = boomdyn.CoupledModel.from_urdf()
-    r = simulate(Plant(m), _disturbed(), 60.0,
-                 options=SimOptions(eb_mode="static", rtol=1e-11, atol=1e-11, output_dt=0.05))
+    r = simulate(
+        Plant(m),
+        _disturbed(),
+        60.0,
+        options=SimOptions(eb_mode="static", rtol=1e-11, atol=1e-11, output_dt=0.05),
+    )
     assert r.status == "completed", r.message
     assert np.ptp(r.q[:, I_L]) == 0.0
     E, KE = _energy_series(m, r)

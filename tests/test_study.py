@@ -27,12 +27,14 @@ def _holds(fs):
 
 
 def test_builtin_scenarios_and_cases():
-    want = {"fig4": ["static", "moving", "switching"],
-            "fig5a": ["lateral_0.1", "lateral_0.5", "lateral_1.0"],
-            "fig5b": ["up_0.3", "down_0.3", "down_0.5"],
-            "fig6a": ["forward_0.1", "forward_-0.1", "forward_-0.2"],
-            "fig6b": ["lateral_0.1", "lateral_0.2", "lateral_0.3"],
-            "fig7": ["without_alas", "with_alas"]}
+    want = {
+        "fig4": ["static", "moving", "switching"],
+        "fig5a": ["lateral_0.1", "lateral_0.5", "lateral_1.0"],
+        "fig5b": ["up_0.3", "down_0.3", "down_0.5"],
+        "fig6a": ["forward_0.1", "forward_-0.1", "forward_-0.2"],
+        "fig6b": ["lateral_0.1", "lateral_0.2", "lateral_0.3"],
+        "fig7": ["without_alas", "with_alas"],
+    }
     for name, cases in want.items():
         assert [c.name for c in load_scenario(name).cases] == cases
 
@@ -57,16 +59,24 @@ def test_fig6b_lateral_velocity_loads_drift_apart(study):
     _holds([findings.fig6(study["fig6b"])])
 
 
-@pytest.mark.xfail(reason="finding: the telescope's Coulomb friction separates fx (and, through "
-                          "the receptacle offset, fz) of forward and aft velocity disturbances "
-                          "at once; see report and issue note", strict=True)
+@pytest.mark.xfail(
+    reason="finding: the telescope's Coulomb friction separates fx (and, through "
+    "the receptacle offset, fz) of forward and aft velocity disturbances "
+    "at once; see report and issue note",
+    strict=True,
+)
 def test_fig6a_horizontal_velocity_loads_drift_apart(study):
     _holds([findings.fig6(study["fig6a"])])
 
 
 def test_position_disturbance_matters_more(study):
-    _holds([findings.position_vs_velocity(study["fig5a"], study["fig5b"], study["fig6a"],
-                                          study["fig6b"])])
+    _holds(
+        [
+            findings.position_vs_velocity(
+                study["fig5a"], study["fig5b"], study["fig6a"], study["fig6b"]
+            )
+        ]
+    )
 
 
 def test_fig7_alas(study):
@@ -81,7 +91,8 @@ def test_symmetric_cases_stay_symmetric_with_aero(study):
             r = run.result
             assert np.max(np.abs(r.q[:, [0, 3, 5]])) <= 1e-10, (name, run.case.name)
             assert np.max(np.abs(r.nozzle_load_B[:, 1])) <= 1e-10 * max(
-                1.0, np.max(np.abs(r.nozzle_load_B))), (name, run.case.name)
+                1.0, np.max(np.abs(r.nozzle_load_B))
+            ), (name, run.case.name)
 
 
 def test_lateral_cases_end_cleanly(study):
@@ -96,16 +107,26 @@ def test_lateral_cases_end_cleanly(study):
 
 def test_same_scenario_twice_byte_identical_csv(tmp_path):
     for k in (1, 2):
-        subprocess.run([sys.executable, "-m", "boomdyn.cli", "run", "fig4", "--out",
-                        str(tmp_path / f"r{k}"), "--no-plots"], check=True, capture_output=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "boomdyn.cli",
+                "run",
+                "fig4",
+                "--out",
+                str(tmp_path / f"r{k}"),
+                "--no-plots",
+            ],
+            check=True,
+            capture_output=True,
+        )
     for f in ("static.csv", "moving.csv", "switching.csv", "summary.json"):
         assert (tmp_path / "r1" / f).read_bytes() == (tmp_path / "r2" / f).read_bytes()
     summ = json.loads((tmp_path / "r1" / "summary.json").read_text())
-    assert isinstance(summ, list) and [c["case"] for c in summ] == ["static", "moving",
-                                                                       "switching"]
+    assert isinstance(summ, list) and [c["case"] for c in summ] == ["static", "moving", "switching"]
     for c in summ:
-        for k in ("status", "message", "events", "peak_abs_fx_N", "peak_abs_fy_N",
-                  "peak_abs_fz_N"):
+        for k in ("status", "message", "events", "peak_abs_fx_N", "peak_abs_fy_N", "peak_abs_fz_N"):
             assert k in c
         for e in c["events"]:
             assert set(e) == {"t_s", "kind", "detail"}
@@ -136,7 +157,7 @@ BAD_SCENARIOS = [
     ("dup_case", GOOD + '[[cases]]\nname = "a"\n', "duplicate"),
     ("bad_name", GOOD.replace('name = "a"', 'name = "a/b"'), "name"),
     ("thrust_range", GOOD + "thrust_change = 2.0\n", "thrust_change"),
-    ("plot_column", GOOD.replace('horizon_s = 1.0', 'horizon_s = 1.0\nplot = ["fq_N"]'), "plot"),
+    ("plot_column", GOOD.replace("horizon_s = 1.0", 'horizon_s = 1.0\nplot = ["fq_N"]'), "plot"),
     ("toml_syntax", GOOD + "[[cases\n", "<syntax>"),
 ]
 
@@ -146,8 +167,11 @@ def test_bad_scenario_files_rejected(tmp_path, name, text, key):
     f = tmp_path / f"{name}.toml"
     f.write_text(text)
     out_dir = tmp_path / "out"
-    p = subprocess.run([sys.executable, "-m", "boomdyn.cli", "run", str(f), "--out",
-                        str(out_dir)], capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "run", str(f), "--out", str(out_dir)],
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and key in lines[0] and str(f) in lines[0], p.stderr
@@ -207,3 +231,21 @@ def test_default_tolerances_match_tight_reference(name):
         assert np.allclose([e.t for e in r.events], [e.t for e in ref.events], atol=1e-6)
         a, b = np.r_[r.q[-1], r.v[-1]], np.r_[ref.q[-1], ref.v[-1]]
         assert np.max(np.abs(a - b)) <= 1e-6 * np.max(np.abs(b)), case.name
+
+
+def test_study_twice_byte_identical(tmp_path):
+    """`boomdyn study` (what `make demo` runs) twice: every file of the two output folders,
+    figures and report included, is byte-identical (no wall times or dates in the outputs)."""
+    outs = []
+    for k in (1, 2):
+        out = tmp_path / f"s{k}"
+        subprocess.run(
+            [sys.executable, "-m", "boomdyn.cli", "study", "--out", str(out)],
+            check=True,
+            capture_output=True,
+        )
+        outs.append(
+            {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+        )
+    assert outs[0].keys() == outs[1].keys() and len(outs[0]) > 20
+    assert [k for k in outs[0] if outs[0][k] != outs[1][k]] == []

@@ -25,8 +25,9 @@ displacement_y_m = [0.0, 0.3]
 
 
 def _cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "boomdyn.cli", *args], capture_output=True,
-                          text=True, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", *args], capture_output=True, text=True, cwd=cwd
+    )
 
 
 def test_grid_expansion_last_axis_fastest_and_base_kept():
@@ -34,8 +35,12 @@ def test_grid_expansion_last_axis_fastest_and_base_kept():
     d = [c.displacement for c in sw.scenario.cases]
     assert d == [(0.0, 0.0, -0.2), (0.0, 0.3, -0.2), (0.0, 0.0, 0.2), (0.0, 0.3, 0.2)]
     assert all(c.velocity == (0.0, 0.05, 0.0) for c in sw.scenario.cases)
-    assert [sw.grid_values(k) for k in range(4)] == [(-0.2, 0.0), (-0.2, 0.3), (0.2, 0.0),
-                                                     (0.2, 0.3)]
+    assert [sw.grid_values(k) for k in range(4)] == [
+        (-0.2, 0.0),
+        (-0.2, 0.3),
+        (0.2, 0.0),
+        (0.2, 0.3),
+    ]
 
 
 def test_rows_match_direct_runs_and_workers_do_not_change_bytes(tmp_path):
@@ -59,8 +64,9 @@ def test_rows_match_direct_runs_and_workers_do_not_change_bytes(tmp_path):
     system = System.build()
     tr = trim(system)
     for k in (0, 3):
-        direct = summary_row(run_case(system, tr, sw.scenario, sw.scenario.cases[k]).result,
-                             float(tr.q[1]))
+        direct = summary_row(
+            run_case(system, tr, sw.scenario, sw.scenario.cases[k]).result, float(tr.q[1])
+        )
         for c in SUMMARY_COLUMNS:
             want = direct[c]
             assert rows[k][c] == (repr(want) if isinstance(want, float) else str(want)), c
@@ -71,8 +77,10 @@ def test_rows_match_direct_runs_and_workers_do_not_change_bytes(tmp_path):
 def test_lateral_load_grows_with_displacement(tmp_path):
     """The paper's Fig. 5a finding over a finer grid: peak |fy| grows with the lateral offset."""
     f = tmp_path / "lat.toml"
-    f.write_text('name = "lat"\ntitle = "lateral"\nhorizon_s = 3.0\n[grid]\n'
-                 "displacement_y_m = [0.1, 0.2, 0.4, 0.6, 0.8]\n")
+    f.write_text(
+        'name = "lat"\ntitle = "lateral"\nhorizon_s = 3.0\n[grid]\n'
+        "displacement_y_m = [0.1, 0.2, 0.4, 0.6, 0.8]\n"
+    )
     p = _cli("sweep", str(f), "--out", str(tmp_path / "o"), "--workers", "2", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     rows = list(csv.DictReader((tmp_path / "o" / "sweep.csv").open()))
@@ -81,8 +89,11 @@ def test_lateral_load_grows_with_displacement(tmp_path):
 
 
 BAD = [  # (id, text, words in the one-line message)
-    ("unknown_axis", GOOD.replace("displacement_y_m", "displacment_y_m"),
-     "grid.displacment_y_m: unknown key (did you mean 'displacement_y_m'?)"),
+    (
+        "unknown_axis",
+        GOOD.replace("displacement_y_m", "displacment_y_m"),
+        "grid.displacment_y_m: unknown key (did you mean 'displacement_y_m'?)",
+    ),
     ("out_of_range", GOOD.replace("[-0.2, 0.2]", "[-0.2, 30.0]"), "grid.displacement_z_m[1]"),
     ("wrong_type", GOOD.replace("[-0.2, 0.2]", '[-0.2, "0.2"]'), "grid.displacement_z_m[1]"),
     ("nan", GOOD.replace("[-0.2, 0.2]", "[-0.2, nan]"), "grid.displacement_z_m[1]"),
@@ -90,14 +101,25 @@ BAD = [  # (id, text, words in the one-line message)
     ("not_a_list", GOOD.replace("[-0.2, 0.2]", "0.2"), "grid.displacement_z_m"),
     ("repeated", GOOD.replace("[-0.2, 0.2]", "[0.2, 0.2]"), "repeats a value"),
     ("bad_mode", GOOD + 'eb_mode = ["static", "sliding"]\n', "grid.eb_mode[1]"),
-    ("base_unknown", GOOD.replace("[base]\n", "[base]\nalass = true\n"),
-     "base.alass: unknown key (did you mean 'alas'?)"),
+    (
+        "base_unknown",
+        GOOD.replace("[base]\n", "[base]\nalass = true\n"),
+        "base.alass: unknown key (did you mean 'alas'?)",
+    ),
     ("base_name", GOOD.replace("[base]\n", '[base]\nname = "x"\n'), "base.name"),
     ("no_grid", GOOD.split("[grid]")[0], "grid: missing required value"),
-    ("too_many", GOOD + "thrust_change = " + str([round(-0.5 + i / 100, 2) for i in range(100)])
-     + "\nboom_elevator_deg = " + str([float(i) for i in range(-20, 20)])
-     + "\nboom_rudder_deg = " + str([float(i) for i in range(-20, 20)]) + "\n",
-     "640000 cases; at most 100000"),
+    (
+        "too_many",
+        GOOD
+        + "thrust_change = "
+        + str([round(-0.5 + i / 100, 2) for i in range(100)])
+        + "\nboom_elevator_deg = "
+        + str([float(i) for i in range(-20, 20)])
+        + "\nboom_rudder_deg = "
+        + str([float(i) for i in range(-20, 20)])
+        + "\n",
+        "640000 cases; at most 100000",
+    ),
     ("grid_unknown_key", GOOD + "workers = 2\n", "grid.workers"),
     ("top_unknown_key", "colour = 1\n" + GOOD, "colour: unknown key"),
     ("grid_typo", GOOD.replace("[grid]", "[gird]"), "gird: unknown key (did you mean 'grid'?)"),
@@ -120,12 +142,17 @@ def test_sigterm_keeps_finished_rows(tmp_path):
     """SIGTERM mid-sweep: sweep.csv holds the finished cases as whole rows, sweep.json says
     it was interrupted, no temporary file is left."""
     f = tmp_path / "long.toml"
-    f.write_text('name = "long"\ntitle = "long"\nhorizon_s = 20.0\n[base]\nalas = true\n'
-                 "[grid]\ndisplacement_z_m = " + str([round(0.01 * i, 2) for i in range(1, 61)])
-                 + "\n")
+    f.write_text(
+        'name = "long"\ntitle = "long"\nhorizon_s = 20.0\n[base]\nalas = true\n'
+        "[grid]\ndisplacement_z_m = " + str([round(0.01 * i, 2) for i in range(1, 61)]) + "\n"
+    )
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "boomdyn.cli", "sweep", str(f), "--out",
-                             str(out)], stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "boomdyn.cli", "sweep", str(f), "--out", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     t0 = time.monotonic()
     for line in proc.stderr:  # progress lines every 3 cases
         if "6/60" in line or time.monotonic() - t0 > 120:

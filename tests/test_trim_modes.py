@@ -30,8 +30,12 @@ def tr(system):
 
 def test_cli_trim_json_reproduces_paper():
     """paper section 3: theta ~ 33.7 deg, theta_t ~ 32.1 deg, l ~ 0.92 m, nozzle loads ~ 0."""
-    out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "trim", "--json"],
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "trim", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     d = json.loads(out.stdout)
     assert d["success"] is True
     assert abs(d["theta_deg"] - 33.7) <= 0.5
@@ -41,8 +45,14 @@ def test_cli_trim_json_reproduces_paper():
     assert d["max_abs_acceleration"] < 1e-8
     assert abs(d["elevator_deg"]) <= 3.0  # incidence chosen so (reference configuration)
     assert abs(d["f12x_N"]) < 1400.0 and d["eb_state"] == "static"
-    for k in ("phi_deg", "psi_t_deg", "phi_t_deg", "rudder_deg", "receiver_elevator_deg",
-              "receiver_thrust_N"):
+    for k in (
+        "phi_deg",
+        "psi_t_deg",
+        "phi_t_deg",
+        "rudder_deg",
+        "receiver_elevator_deg",
+        "receiver_thrust_N",
+    ):
         assert k in d
 
 
@@ -60,8 +70,14 @@ def test_trim_controls_inside_limits(system, tr):
 def test_trim_is_an_equilibrium_of_the_simulation(system, tr):
     from boomdyn.simulate import SimOptions, simulate
 
-    r = simulate(system.plant, tr.y0, 2.0, inputs=tr.inputs, envelope=system.config.envelope,
-                 options=SimOptions(output_dt=0.1))
+    r = simulate(
+        system.plant,
+        tr.y0,
+        2.0,
+        inputs=tr.inputs,
+        envelope=system.config.envelope,
+        options=SimOptions(output_dt=0.1),
+    )
     assert r.status == "completed"
     assert np.max(np.abs(r.q - tr.q)) < 1e-8
     assert set(r.eb_state) == {"static"}
@@ -79,8 +95,11 @@ def test_trim_unreachable_fails_clearly(system):
     r = trim(system, receiver_position=ReceiverPosition(-40.0, 0.0, 8.0))
     assert not r.success
     assert "unreachable" in r.message and "l =" in r.message
-    out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "trim", "--receiver-x-m", "-40"],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "trim", "--receiver-x-m", "-40"],
+        capture_output=True,
+        text=True,
+    )
     # an input error (issue 8): one line naming the key, exit status 2
     assert out.returncode == 2 and "unreachable" in out.stderr
     assert "receiver_position" in out.stderr and out.stderr.count("\n") == 1
@@ -154,8 +173,9 @@ def test_linearization_predicts_nonlinear_step(system, tr, eb_state):
 
 
 def test_cli_modes_prints_all(system):
-    out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "modes"], capture_output=True,
-                         text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "modes"], capture_output=True, text=True, check=True
+    )
     for label in ("free receiver, bare airframe", "coupled, EB static", "coupled, EB moving"):
         assert label in out.stdout
     assert "short period" in out.stdout and "UNSTABLE" in out.stdout

@@ -30,12 +30,29 @@ RECEIVER_BOX = (120, 380, 570, 540)
 
 def screenshot(url, path, budget_ms, tmp_path):
     prof = tmp_path / f"chrome-{budget_ms}-{path.stem}"
-    subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
-                    "--enable-unsafe-swiftshader", "--use-angle=swiftshader", "--disable-quic",
-                    "--no-first-run", "--disable-background-networking",
-                    "--disable-component-update", "--disable-sync", f"--user-data-dir={prof}",
-                    f"--window-size={W},{H}", f"--virtual-time-budget={budget_ms}",
-                    f"--screenshot={path}", url], capture_output=True, timeout=120, check=True)
+    subprocess.run(
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-unsafe-swiftshader",
+            "--use-angle=swiftshader",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={prof}",
+            f"--window-size={W},{H}",
+            f"--virtual-time-budget={budget_ms}",
+            f"--screenshot={path}",
+            url,
+        ],
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
     import matplotlib.image as mpimg
 
     return (mpimg.imread(str(path))[:, :, :3] * 255).astype(int)
@@ -74,8 +91,15 @@ def result_csv(tmp_path_factory):
 
     s = System.build()
     tr = trim(s)
-    scen = parse_scenario({"name": "v", "title": "viewer test", "horizon_s": 6.0,
-                           "cases": [{"name": "down", "displacement_m": [0.0, 0.0, 0.5]}]}, "-")
+    scen = parse_scenario(
+        {
+            "name": "v",
+            "title": "viewer test",
+            "horizon_s": 6.0,
+            "cases": [{"name": "down", "displacement_m": [0.0, 0.0, 0.5]}],
+        },
+        "-",
+    )
     r = run_case(s, tr, scen, scen.cases[0]).result
     p = tmp_path_factory.mktemp("view") / "down.csv"
     r.to_csv(p)
@@ -103,9 +127,13 @@ def _listening_addresses(pid):
 
 
 def test_live_replay_in_browser(result_csv, tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "boomdyn.cli", "view", str(result_csv),
-                             "--hold", "300"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, cwd=tmp_path)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "boomdyn.cli", "view", str(result_csv), "--hold", "300"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=tmp_path,
+    )
     server_pid = None
     try:
         url = None
@@ -138,8 +166,13 @@ def test_live_replay_in_browser(result_csv, tmp_path):
 
 def test_html_file_renders_offline(result_csv, tmp_path):
     html = tmp_path / "run.html"
-    out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "view", str(result_csv), "--html",
-                          str(html)], capture_output=True, text=True, timeout=120, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "view", str(result_csv), "--html", str(html)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
     pid = int(re.search(r"server pid (\d+)", out.stdout).group(1))
     with pytest.raises(ProcessLookupError):  # the server is stopped: the page stands alone
         os.kill(pid, 0)
@@ -151,17 +184,21 @@ def test_html_file_renders_offline(result_csv, tmp_path):
 
 
 def test_view_rejects_missing_file(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "view", str(tmp_path / "no.csv")],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "view", str(tmp_path / "no.csv")],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 2 and "no such result CSV" in out.stderr
 
 
 def test_core_never_imports_viewer():
-    code = ("import sys, boomdyn, boomdyn.simulate, boomdyn.study, boomdyn.cli; "
-            "print(any(m == 'viewer' or m.startswith('viewer.') or m == 'meshcat' "
-            "for m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
+    code = (
+        "import sys, boomdyn, boomdyn.simulate, boomdyn.study, boomdyn.cli; "
+        "print(any(m == 'viewer' or m.startswith('viewer.') or m == 'meshcat' "
+        "for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
 
@@ -181,10 +218,16 @@ def _result_csv(tmp_path):
 
 BAD_CSV = [  # (id, how the good CSV is damaged, words in the message)
     ("truncated", lambda L: L[:40] + [L[40][: len(L[40]) // 2]], "line 41"),
-    ("nan_angle", lambda L: [L[0], L[1].replace(L[1].split(",")[2], "nan", 1)] + L[2:],
-     "line 2: theta_deg: must be finite"),
-    ("text", lambda L: [L[0], L[1].replace(L[1].split(",")[3], "abc", 1)] + L[2:],
-     "line 2: l_m: expected a number"),
+    (
+        "nan_angle",
+        lambda L: [L[0], L[1].replace(L[1].split(",")[2], "nan", 1)] + L[2:],
+        "line 2: theta_deg: must be finite",
+    ),
+    (
+        "text",
+        lambda L: [L[0], L[1].replace(L[1].split(",")[3], "abc", 1)] + L[2:],
+        "line 2: l_m: expected a number",
+    ),
     ("backwards", lambda L: [L[0]] + L[1:][::-1], "time goes backwards"),
     ("eb_state", lambda L: [L[0]] + [x.replace("static", "stuck") for x in L[1:]], "eb_state"),
     ("no_rows", lambda L: L[:1], "no samples"),
@@ -198,8 +241,11 @@ def test_view_rejects_malformed_csv(tmp_path, name, damage, words):
     bad = tmp_path / "bad.csv"
     bad.write_text("".join(damage(lines)))
     html = tmp_path / "page.html"
-    out = subprocess.run([sys.executable, "-m", "boomdyn.cli", "view", str(bad), "--html",
-                          str(html)], capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "view", str(bad), "--html", str(html)],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 2, out.stderr
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
     assert words in out.stderr and str(bad) in out.stderr, out.stderr

@@ -47,20 +47,21 @@ def read_result_csv(path):
             try:
                 x = float(raw)
             except (TypeError, ValueError):
-                raise ValueError(f"line {line}: {k}: expected a number, got "
-                                 f"{raw!r}") from None
+                raise ValueError(f"line {line}: {k}: expected a number, got {raw!r}") from None
             if j < len(cols) and not math.isfinite(x):
                 raise ValueError(f"line {line}: {k}: must be finite, got {raw!r}")
             data[i, j] = x
         if r.get("eb_state") not in ("static", "moving"):
-            raise ValueError(f"line {line}: eb_state: expected static or moving, got "
-                             f"{r.get('eb_state')!r}")
+            raise ValueError(
+                f"line {line}: eb_state: expected static or moving, got {r.get('eb_state')!r}"
+            )
         states.append(r["eb_state"])
     t = data[:, 0]
     back = np.flatnonzero(np.diff(t) < 0)
     if back.size:
-        raise ValueError(f"line {back[0] + 3}: t_s: time goes backwards "
-                         f"({t[back[0]]:g} -> {t[back[0] + 1]:g} s)")
+        raise ValueError(
+            f"line {back[0] + 3}: t_s: time goes backwards ({t[back[0]]:g} -> {t[back[0] + 1]:g} s)"
+        )
     Q = data[:, 1:7].copy()
     for k, c in enumerate(COORDINATES):
         if c != "l":
@@ -83,8 +84,9 @@ def replay(csv_path, speed=1.0, html=None, hold=None, urdf=None, quiet=False) ->
     with OwnedViewer(quiet=quiet) as ov:
         scene = build(ov.vis, urdf)
         scene.show(Q[0], F[0], states[0])
-        ov.vis.set_animation(scene.animation(t, Q, F, states, speed=speed), play=True,
-                             repetitions=1)
+        ov.vis.set_animation(
+            scene.animation(t, Q, F, states, speed=speed), play=True, repetitions=1
+        )
         if html:
             page = ov.vis.static_html()
             d = os.path.dirname(os.path.abspath(html))
@@ -99,8 +101,10 @@ def replay(csv_path, speed=1.0, html=None, hold=None, urdf=None, quiet=False) ->
                 print(f"wrote {html} ({len(page) / 1e3:.0f} kB, opens offline)")
             return 0
         if not quiet:
-            print(f"replaying {csv_path} ({t[-1]:.1f} s at speed {speed:g}); Ctrl-C to stop",
-                  flush=True)
+            print(
+                f"replaying {csv_path} ({t[-1]:.1f} s at speed {speed:g}); Ctrl-C to stop",
+                flush=True,
+            )
         try:
             t_end = time.monotonic() + hold if hold is not None else math.inf
             while time.monotonic() < t_end:

@@ -17,9 +17,9 @@ import numpy as np
 import pinocchio as pin
 
 ROOT = "boomdyn"
-LOAD_BINS = ((1000.0, 0x2ca02c), (3000.0, 0xe0c000), (6000.0, 0xff7f0e), (math.inf, 0xd62728))
+LOAD_BINS = ((1000.0, 0x2CA02C), (3000.0, 0xE0C000), (6000.0, 0xFF7F0E), (math.inf, 0xD62728))
 ARROW_M_PER_N = 1.0 / 1000.0  # arrow length [m] per newton of nozzle load
-EB_COLORS = {"static": 0xf27319, "moving": 0xd11fd1}
+EB_COLORS = {"static": 0xF27319, "moving": 0xD11FD1}
 
 
 def _rpy(r, p, y):
@@ -34,8 +34,11 @@ def _color(rgba):
 def urdf_visuals(text: str) -> dict:
     """link name -> list of (geometry, 4x4 local transform, colour) from the URDF visuals."""
     root = ET.fromstring(text)
-    materials = {m.get("name"): _color(m.find("color").get("rgba"))
-                 for m in root.findall("material") if m.find("color") is not None}
+    materials = {
+        m.get("name"): _color(m.find("color").get("rgba"))
+        for m in root.findall("material")
+        if m.find("color") is not None
+    }
     out = {}
     for link in root.findall("link"):
         items = []
@@ -92,8 +95,9 @@ class BoomScene:
             # from 0 to 1 on x (three.js scales before the node's own rotation)
             shaft = vis[ROOT]["load"][f"bin{b}"]["shaft"]
             shaft.set_object(mg.Cylinder(1.0, 0.15), mg.MeshLambertMaterial(color=c))
-            shaft.set_transform(mt.translation_matrix([0.5, 0, 0]) @
-                                mt.rotation_matrix(-math.pi / 2, [0, 0, 1]))
+            shaft.set_transform(
+                mt.translation_matrix([0.5, 0, 0]) @ mt.rotation_matrix(-math.pi / 2, [0, 0, 1])
+            )
             tip = vis[ROOT]["load"][f"bin{b}"]["tip"]
             tip.set_object(mg.Sphere(0.3), mg.MeshLambertMaterial(color=c))
             tip.set_transform(mt.translation_matrix([1.0, 0, 0]))
@@ -168,8 +172,10 @@ class BoomScene:
                     fr[ROOT]["extension_boom"][s].set_property("visible", "boolean", s == st)
                 fr[ROOT]["load"].set_transform(self.arrow_matrix(P["load_pos"], P["load_dir"]))
                 for b in range(len(LOAD_BINS)):
-                    fr[ROOT]["load"][f"bin{b}"].set_property("visible", "boolean",
-                                                             b == P["load_bin"])
-                    fr[ROOT]["load"][f"bin{b}"].set_property("scale", "vector3",
-                                                             [P["load_len"], 1.0, 1.0])
+                    fr[ROOT]["load"][f"bin{b}"].set_property(
+                        "visible", "boolean", b == P["load_bin"]
+                    )
+                    fr[ROOT]["load"][f"bin{b}"].set_property(
+                        "scale", "vector3", [P["load_len"], 1.0, 1.0]
+                    )
         return anim

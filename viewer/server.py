@@ -26,8 +26,11 @@ class OwnedViewer:
 
     def __init__(self, quiet=False):
         self.proc = subprocess.Popen(
-            [sys.executable, "-u", "-m", "viewer._loopback_server"], stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent if os.name == "posix" else None)
+            [sys.executable, "-u", "-m", "viewer._loopback_server"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            preexec_fn=_die_with_parent if os.name == "posix" else None,
+        )
         zmq_url = web_url = None
         while zmq_url is None or web_url is None:
             line = self.proc.stdout.readline().decode()
@@ -41,8 +44,10 @@ class OwnedViewer:
         self.vis = meshcat.Visualizer(zmq_url=zmq_url)
         self.url = web_url
         if not quiet:
-            print(f"meshcat viewer: {self.url} (server pid {self.proc.pid}, 127.0.0.1 only)",
-                  flush=True)
+            print(
+                f"meshcat viewer: {self.url} (server pid {self.proc.pid}, 127.0.0.1 only)",
+                flush=True,
+            )
 
     def close(self):
         if self.proc is not None and self.proc.poll() is None:
