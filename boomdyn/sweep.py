@@ -286,6 +286,60 @@ def to_csv(sweep: Sweep, rows: list) -> str:
     return buf.getvalue()
 
 
+MAX_PLOT_LINES = 12
+
+
+def plot_sweep(sweep: Sweep, rows: list, path: Path) -> bool:
+    """PNG of peak and RMS |fx|, |fy|, |fz| against the first numeric grid axis, one line per
+    combination of the other axes (at most MAX_PLOT_LINES). Returns False (no file) when the
+    grid has no numeric axis or too many combinations to read."""
+    numeric = [i for i, (a, _) in enumerate(sweep.axes) if a not in ("alas", "eb_mode")]
+    if not numeric:
+        return False
+    ix = numeric[0]
+    others = [i for i in range(len(sweep.axes)) if i != ix]
+    groups: dict = {}
+    for k, row in enumerate(rows):
+        g = sweep.grid_values(k)
+        groups.setdefault(tuple(g[i] for i in others), []).append((g[ix], row))
+    if len(groups) > MAX_PLOT_LINES:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(13.0, 6.0), sharex=True)
+    for gk, (key, pts) in enumerate(groups.items()):
+        label = ", ".join(f"{sweep.axes[i][0]} = {v}" for i, v in zip(others, key, strict=True))
+        x = [p[0] for p in pts]
+        for j, c in enumerate("xyz"):
+            for r, stat in enumerate(("peak_abs", "rms")):
+                ax = axes[r][j]
+                ax.plot(
+                    x,
+                    [p[1][f"{stat}_f{c}_N"] for p in pts],
+                    "o-",
+                    ms=3,
+                    lw=1.0,
+                    color=f"C{gk % 10}",
+                    label=label or None,
+                )
+                ax.set_ylabel(f"{'peak |f' + c + '|' if r == 0 else 'RMS f' + c} [N]")
+                ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel(sweep.axes[ix][0])
+    if others:
+        axes[0][0].legend(fontsize=7)
+    fig.suptitle(f"{sweep.title} ({sweep.scenario.horizon:g} s per case)", fontsize=10)
+    fig.tight_layout()
+    tmp = path.with_name(f".tmp-{path.name}")
+    fig.savefig(tmp, dpi=90, metadata={"Software": None})
+    plt.close(fig)
+    tmp.replace(path)
+    return True
+
+
 # ------------------------------------------------------------------ CLI
 def _workers(text: str) -> int:
     import argparse
@@ -306,6 +360,7 @@ def register_sweep(sub, add_common):
     p.add_argument("--workers", type=_workers, default=1, help="worker processes (default 1)")
     p.add_argument("--backend", choices=("pinocchio", "kane"), default="pinocchio")
     p.add_argument("--alas", metavar="FILE", help="fuzzy ALAS rule base TOML (default: packaged)")
+    p.add_argument("--no-plots", action="store_true", help="skip sweep.png")
     add_common(p)
     p.set_defaults(func=cmd_sweep)
 
@@ -383,6 +438,12 @@ def cmd_sweep(args) -> int:
         write(done, f"interrupted after {len(done)} of {n} cases")
         raise
     write(rows, "complete")
+    if not args.no_plots and not plot_sweep(sweep, rows, out / "sweep.png"):
+        print(
+            "sweep: no sweep.png (no numeric axis, or more than "
+            f"{MAX_PLOT_LINES} combinations of the other axes)",
+            file=sys.stderr,
+        )
     failed = sum(r["status"] == "failed" for r in rows)
     print(f"sweep: {out / 'sweep.csv'}; failed cases: {failed}", file=sys.stderr)
     return 1 if failed else 0

@@ -58,6 +58,8 @@ def test_rows_match_direct_runs_and_workers_do_not_change_bytes(tmp_path):
         assert p.returncode == 0, p.stderr
     a, b = ((tmp_path / o / "sweep.csv").read_bytes() for o in ("w1", "w2"))
     assert a == b
+    png = [(tmp_path / o / "sweep.png").read_bytes() for o in ("w1", "w2")]
+    assert png[0] == png[1] and png[0][:8] == b"\x89PNG\r\n\x1a\n"
     rows = list(csv.DictReader(io.StringIO(a.decode())))
     assert [r["case"] for r in rows] == ["case_0", "case_1", "case_2", "case_3"]
     sw = load_sweep(f)
