@@ -80,6 +80,33 @@ def default_alas_path() -> Path:
     return Path(str(resources.files("boomdyn.data").joinpath("alas.toml")))
 
 
+def _check_law(src: str, ch: str, sets: dict, singles: dict, rules: dict) -> None:
+    """The paper's law (section 3.3) with the conventions' signs: the rate opposes fz (elevator)
+    or follows fy (rudder), is zero for the set centred on zero load, and grows in magnitude with
+    the load: ordered by their peaks, the sets' outputs are monotone."""
+    sign = -1.0 if ch == "elevator" else 1.0
+    order = sorted(rules, key=lambda k: sets[k][1])
+    for k in order:
+        peak, out = sets[k][1], singles[rules[k]]
+        if (peak == 0.0 and out != 0.0) or out * peak * sign < 0.0:
+            want = "zero" if peak == 0.0 else ("<= 0" if peak * sign < 0 else ">= 0")
+            raise ConfigError(
+                src,
+                f"rules.{ch}.{k}",
+                f"output {rules[k]!r} = {out:g} for a set peaking at {peak:g}: "
+                f"must be {want} (conventions.md: elevator rate opposes fz, "
+                "rudder rate follows fy)",
+            )
+    for lo, hi in zip(order, order[1:], strict=False):
+        if sign * (singles[rules[hi]] - singles[rules[lo]]) < 0.0:
+            raise ConfigError(
+                src,
+                f"rules.{ch}.{hi}",
+                f"output {rules[hi]!r} breaks the monotone law after set {lo!r} "
+                "(the larger the load, the faster the deflection)",
+            )
+
+
 def load_alas(path=None, rate_limits=None) -> FuzzyALAS:
     """Load and validate a rule base file; ``rate_limits`` (elevator, rudder) [rad/s] bound the
     output scale."""
@@ -109,6 +136,9 @@ def load_alas(path=None, rate_limits=None) -> FuzzyALAS:
             "max_rate_deg_s",
             f"exceeds the surface rate limit {min(rate_limits) / DEG:g} deg/s",
         )
+    for k in ("sets", "singletons", "rules"):
+        if not isinstance(d[k], dict) or not d[k]:
+            raise ConfigError(src, k, "expected a table")
     sets = {}
     for name, tri in d["sets"].items():
         if (
@@ -121,6 +151,18 @@ def load_alas(path=None, rate_limits=None) -> FuzzyALAS:
         if not (a <= b <= c) or a == c:
             raise ConfigError(src, f"sets.{name}", "needs left <= peak <= right, left < right")
         sets[name] = (a, b, c)
+    gaps = [
+        x / 1000.0
+        for x in range(-1000, 1001)
+        if not any(a < x / 1000.0 < c or x / 1000.0 == b for a, b, c in sets.values())
+    ]
+    if gaps:
+        raise ConfigError(
+            src,
+            "sets",
+            f"no input set covers x = {gaps[0]:g} (the sets must "
+            "cover the normalized load -1 ... 1)",
+        )
     singles = {}
     for name, v in d["singletons"].items():
         if isinstance(v, bool) or not isinstance(v, int | float) or not -1.0 <= v <= 1.0:
@@ -134,8 +176,16 @@ def load_alas(path=None, rate_limits=None) -> FuzzyALAS:
         for k, v in rules.items():
             if k not in sets:
                 raise ConfigError(src, f"rules.{ch}.{k}", "not a defined input set")
-            if v not in singles:
+            if not isinstance(v, str) or v not in singles:
                 raise ConfigError(src, f"rules.{ch}.{k}", f"output {v!r} is not a singleton")
+        for k in sets:
+            if k not in rules:
+                raise ConfigError(
+                    src,
+                    f"rules.{ch}",
+                    f"no rule for input set {k!r} (a load there would get no command)",
+                )
+        _check_law(src, ch, sets, singles, rules)
         chans[ch] = FuzzyRuleBase(sets=sets, singletons=singles, rules=dict(rules))
     extra = set(d["rules"]) - {"elevator", "rudder"}
     if extra:

@@ -96,3 +96,40 @@ def test_cli_alas_rule_base_file(tmp_path):
     }
     assert rms["o2"]["without_alas"] == rms["o3"]["without_alas"]
     assert rms["o3"]["with_alas"] > 1.5 * rms["o2"]["with_alas"]
+
+
+BAD_RULES = [  # (id, (old, new) replacements in the packaged file, words in the message)
+    ("wrong_sign", [('PB = "NB"', 'PB = "PB"')], "rules.elevator.PB"),
+    (
+        "not_monotone",
+        [
+            (
+                '[rules.rudder]                # input fy\nNB = "NB"\nNM = "NM"',
+                '[rules.rudder]                # input fy\nNB = "NM"\nNM = "NB"',
+            )
+        ],
+        "rules.rudder.NM",
+    ),
+    ("zero_load_moves", [('ZE = "ZE"', 'ZE = "PS"')], "rules.elevator.ZE"),
+    ("missing_rule", [('NM = "PM"\n', "")], "no rule for input set 'NM'"),
+    ("gap_in_sets", [("PS = [0.0, 0.25, 0.6]", "PS = [0.3, 0.4, 0.6]")], "covers x = 0.25"),
+    ("rule_not_a_name", [('PB = "NB"', "PB = [1, 2]")], "rules.elevator.PB"),
+    ("sets_not_a_table", [("[sets]\n", "sets = 3\n[sets_]\n")], "sets"),
+]
+
+
+@pytest.mark.parametrize("name,subs,words", BAD_RULES, ids=[b[0] for b in BAD_RULES])
+def test_rule_base_must_be_the_papers_law(tmp_path, name, subs, words):
+    """A rule base must cover the load range, have a rule for every set and follow the law of
+    paper section 3.3 with the conventions' signs; otherwise one clear error at load time."""
+    from boomdyn.alas import default_alas_path
+
+    text = default_alas_path().read_text()
+    for old, new in subs:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    p = tmp_path / "rules.toml"
+    p.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        load_alas(p)
+    assert words in str(exc.value) and "\n" not in str(exc.value)
