@@ -113,19 +113,29 @@ def print_progress(scenario, k, run):
     )
 
 
+def load_statistics(r: SimResult) -> dict:
+    """Peak |f| and RMS f of the nozzle loads over a run [N] (NaN samples of a failed run count
+    as zero)."""
+    nl = np.nan_to_num(r.nozzle_load_B, nan=0.0)
+    pk, rms = np.max(np.abs(nl), axis=0), np.sqrt(np.mean(nl**2, axis=0))
+    out = {}
+    for i, c in enumerate("xyz"):
+        out[f"peak_abs_f{c}_N"] = float(pk[i])
+        out[f"rms_f{c}_N"] = float(rms[i])
+    return out
+
+
 def summary(srun: ScenarioRun) -> list:
     """summary.json content: one entry per case (degrees and units in the names)."""
     out = []
     for run in srun.runs:
         r = run.result
-        nl = np.nan_to_num(np.abs(r.nozzle_load_B), nan=0.0)
         events = [
             dict(t_s=e.t, kind=e.kind, detail=e.detail)
             for e in r.events
             if e.kind in CONTRACT_KINDS
         ]
         reversals = [dict(t_s=e.t, detail=e.detail) for e in r.events if e.kind == "reversal"]
-        rms = np.sqrt(np.mean(np.nan_to_num(r.nozzle_load_B) ** 2, axis=0))
         out.append(
             dict(
                 case=run.case.name,
@@ -134,12 +144,7 @@ def summary(srun: ScenarioRun) -> list:
                 events=events,
                 reversals=reversals,
                 t_end_s=float(r.t[-1]),
-                peak_abs_fx_N=float(nl[:, 0].max()),
-                peak_abs_fy_N=float(nl[:, 1].max()),
-                peak_abs_fz_N=float(nl[:, 2].max()),
-                rms_fx_N=float(rms[0]),
-                rms_fy_N=float(rms[1]),
-                rms_fz_N=float(rms[2]),
+                **load_statistics(r),
                 right_hand_side_calls=int(r.nfev),
             )
         )

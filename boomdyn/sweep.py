@@ -166,19 +166,14 @@ def load_sweep(path: str | Path) -> Sweep:
 
 def summary_row(result, trim_theta: float) -> dict:
     """The summary of one case result (units in the names)."""
-    nl = np.nan_to_num(np.abs(result.nozzle_load_B), nan=0.0)
-    rms = np.sqrt(np.mean(np.nan_to_num(result.nozzle_load_B) ** 2, axis=0))
+    from .runner import load_statistics
+
     q = np.nan_to_num(result.q)
     return dict(
         status=result.status,
         t_end_s=float(result.t[-1]),
         switches=len(result.switches()),
-        peak_abs_fx_N=float(nl[:, 0].max()),
-        peak_abs_fy_N=float(nl[:, 1].max()),
-        peak_abs_fz_N=float(nl[:, 2].max()),
-        rms_fx_N=float(rms[0]),
-        rms_fy_N=float(rms[1]),
-        rms_fz_N=float(rms[2]),
+        **load_statistics(result),
         peak_abs_dtheta_deg=float(np.max(np.abs(q[:, 1] - trim_theta)) * 180.0 / math.pi),
         peak_abs_phi_deg=float(np.max(np.abs(q[:, 0])) * 180.0 / math.pi),
         rhs_calls=int(result.nfev),
