@@ -6,11 +6,9 @@ any exceeds the tolerance (default 1e-9).
 
 from __future__ import annotations
 
-import argparse
-import math
-
 import numpy as np
 
+from .cliargs import positive_number, whole_number
 from .kinematics import I_L
 from .plant import Inputs, Plant
 from .system import System
@@ -72,32 +70,14 @@ def compare(n_states: int = 200, seed: int = 20170201, config=None, urdf=None) -
     return worst
 
 
-def _count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
-    return n
-
-
-def _tolerance(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        x = math.nan
-    if not (x > 0 and math.isfinite(x)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return x
-
-
 def register_check(sub, add_common):
     p = sub.add_parser("check", help="cross-check the Pinocchio model against the Kane model")
     add_common(p)
-    p.add_argument("--states", type=_count, default=200, help="random states per case")
+    p.add_argument("--states", type=whole_number(1), default=200, help="random states per case")
     p.add_argument("--seed", type=int, default=20170201)
-    p.add_argument("--tol", type=_tolerance, default=1e-9, help="largest relative disagreement")
+    p.add_argument(
+        "--tol", type=positive_number, default=1e-9, help="largest relative disagreement"
+    )
     p.set_defaults(func=cmd_check)
 
 

@@ -152,7 +152,7 @@ def cmd_view(args) -> int:
     if not (args.speed > 0 and math.isfinite(args.speed)):
         raise ConfigError("<command line>", "--speed", f"must be positive, got {args.speed!r}")
     if args.html:
-        from .study import check_writable_dir
+        from .cliargs import check_writable_dir
 
         check_writable_dir(Path(args.html).resolve().parent, "--html")
     try:

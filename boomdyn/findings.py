@@ -143,10 +143,17 @@ def spread(runs, t0, t1) -> float:
     return d
 
 
+def early_late_spread(runs) -> tuple:
+    """(spread over the first 0.5 s, spread over the last 5 s of the shortest run) [N]: the fig6
+    acceptance measure."""
+    T = min(r.t[-1] for r in runs)
+    return spread(runs, 0.0, 0.5), spread(runs, T - 5.0, T)
+
+
 def fig6(srun) -> Finding:
     runs = [run.result for run in srun.runs]
     T = min(r.t[-1] for r in runs)
-    a, b = spread(runs, 0.0, 0.5), spread(runs, T - 5.0, T)
+    a, b = early_late_spread(runs)
     why = ""
     if not a < b:
         fx0 = [float(r.nozzle_load_B[1, 0]) for r in runs]

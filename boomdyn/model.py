@@ -44,8 +44,12 @@ class Geometry:
     p_NR_R: np.ndarray  #: receiver centre of mass from N, S_R (paper's r_d)
     masses: tuple  #: (m1, m2, m3) [kg]
     inertias: tuple  #: (J1 in S_B, J2 in S_B, J3 in S_R) about each centre of mass [kg m^2]
-    l_travel: tuple  #: (min, max) mechanical travel of the telescope [m]
     joint_limits: dict  #: coordinate name -> (lower, upper) URDF joint limits [rad or m]
+
+    @property
+    def l_travel(self) -> tuple:
+        """(min, max) mechanical travel of the telescope [m]."""
+        return self.joint_limits["l"]
 
 
 @dataclass(frozen=True)
@@ -141,38 +145,18 @@ def _validate_urdf_xml(text: str, source: str) -> None:
         raise ConfigError(source, "<xml>", "malformed URDF: root element is not <robot>")
     for joint in root.findall("joint"):
         name = joint.get("name", "?")
+        _check_numbers(joint, f"joint[{name}]", source)  # origin, axis, limit: finite numbers
         lim = joint.find("limit")
         if lim is not None and joint.get("type") in ("revolute", "prismatic"):
-            try:
-                lo, hi = float(lim.get("lower", "nan")), float(lim.get("upper", "nan"))
-            except ValueError:
-                raise ConfigError(
-                    source, f"joint[{name}].limit", "lower/upper are not numbers"
-                ) from None
-            if not (np.isfinite(lo) and np.isfinite(hi)):
-                raise ConfigError(source, f"joint[{name}].limit", "needs finite lower and upper")
+            if lim.get("lower") is None or lim.get("upper") is None:
+                raise ConfigError(source, f"joint[{name}].limit", "needs lower and upper")
+            lo, hi = float(lim.get("lower")), float(lim.get("upper"))
             if lo >= hi:
                 raise ConfigError(
                     source,
                     f"joint[{name}].limit",
                     f"lower {lo:g} must be below upper {hi:g} (wrong order)",
                 )
-        for tag, attr in (("origin", "xyz"), ("origin", "rpy"), ("axis", "xyz")):
-            el = joint.find(tag)
-            if el is None or el.get(attr) is None:
-                continue
-            try:
-                vals = [float(x) for x in el.get(attr).split()]
-            except ValueError:
-                vals = []
-            if len(vals) != 3 or not np.all(np.isfinite(vals)):
-                raise ConfigError(
-                    source,
-                    f"joint[{name}].{tag}.{attr}",
-                    f"expected 3 finite numbers, got {el.get(attr)!r}",
-                )
-            if tag == "axis" and not any(vals):
-                raise ConfigError(source, f"joint[{name}].axis", "zero axis")
     for link in root.findall("link"):
         name = link.get("name", "?")
         inertial = link.find("inertial")
@@ -225,8 +209,8 @@ def _validate_urdf_xml(text: str, source: str) -> None:
                 f"link[{name}].inertia",
                 "violates the triangle inequality of principal moments",
             )
-    for el in root:
-        if el.tag in ("link", "joint", "material"):
+    for el in root:  # joints were checked above, before their limits were read
+        if el.tag in ("link", "material"):
             _check_numbers(el, f"{el.tag}[{el.get('name', '?')}]", source)
     types = {j.get("name"): j.get("type") for j in root.findall("joint")}
     for name in COORDINATES:
@@ -392,12 +376,10 @@ def load_multibody(path: str | Path | None = None) -> MultibodyModel:
             raise ConfigError(source, f"link[{body}]", "missing")
         body_joint[body] = model.frames[model.getFrameId(body)].parentJoint
     jth, jr = body_joint["fixed_boom"], body_joint["receiver"]
-    if body_joint["extension_boom"] != jl:
-        raise ConfigError(source, "joint[l]", "must carry link extension_boom")
+    _check_structure(model, body_joint, source)  # tree, axes, frames, massless gimbals
     for body, j in body_joint.items():
         if model.inertias[j].mass <= 0.0:
             raise ConfigError(source, f"link[{body}]", "has no mass")
-    _check_structure(model, body_joint, source)
     pl = model.jointPlacements[jl]
     # the nozzle at l = 0 relative to the pivot, along -x_B
     L_FB = float(-pl.translation[0])
@@ -411,10 +393,6 @@ def load_multibody(path: str | Path | None = None) -> MultibodyModel:
         p_NR_R=np.array(model.inertias[jr].lever),
         masses=tuple(float(model.inertias[body_joint[b]].mass) for b in BODIES),
         inertias=tuple(np.array(model.inertias[body_joint[b]].inertia) for b in BODIES),
-        l_travel=(
-            float(model.lowerPositionLimit[model.joints[jl].idx_q]),
-            float(model.upperPositionLimit[model.joints[jl].idx_q]),
-        ),
         joint_limits={
             n: (
                 float(model.lowerPositionLimit[model.joints[model.getJointId(n)].idx_q]),

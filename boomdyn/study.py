@@ -3,44 +3,20 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
+from .cliargs import check_writable_dir, terminate_as_exit
 from .findings import all_findings
 from .runner import print_progress, run_scenario, write_scenario
 from .scenario import builtin_names, load_scenario
 from .simulate import atomic_write_text
 
 PAPER_TRIM = dict(theta_deg=33.7, theta_t_deg=32.1, l_m=0.92)
-
-
-def check_writable_dir(path: Path, flag: str) -> None:
-    """Fail before any work (one line, exit 2) if results cannot be written under ``path``; the
-    probe leaves nothing behind."""
-    if path.exists() and not path.is_dir():
-        raise ConfigError("<command line>", flag, f"{path} exists and is not a directory")
-    anc = path
-    while not anc.exists():
-        anc = anc.parent
-    if not anc.is_dir():
-        raise ConfigError("<command line>", flag, f"cannot create {path}: {anc} is not a directory")
-    try:
-        os.rmdir(tempfile.mkdtemp(prefix=".boomdyn-probe-", dir=anc))
-    except OSError as exc:
-        raise ConfigError(
-            "<command line>", flag, f"cannot write under {anc}: {exc.strerror}"
-        ) from None
-
-
-def _terminate_as_exit(signum, frame):  # SIGTERM -> SystemExit: atomic writes clean up
-    raise SystemExit(128 + signum)
 
 
 def register_scenarios(sub, add_common):
@@ -108,7 +84,7 @@ def cmd_run(args) -> int:
         from viewer.live import LiveView  # optional extra
 
         live = LiveView(system.model)
-    signal.signal(signal.SIGTERM, _terminate_as_exit)
+    signal.signal(signal.SIGTERM, terminate_as_exit)
     print(f"boomdyn run {scen.name}: {len(scen.cases)} cases -> {out}/", file=sys.stderr)
     written = []
 
@@ -144,20 +120,36 @@ def fig6a_telescope_held(system, tr, srun):
     0.5 s, over the last 5 s) [N] and the ScenarioRun."""
     from dataclasses import replace
 
-    from .findings import spread
+    from .findings import early_late_spread
     from .kinematics import R_TB
-    from .scenario import Scenario
 
-    x_B_T = R_TB(float(tr.q[0]), float(tr.q[1]))[:, 0]
+    xB_T = R_TB(float(tr.q[0]), float(tr.q[1]))[:, 0]  # boom axis x_B, components in S_T
     cases = tuple(
-        replace(c, velocity=tuple(np.asarray(c.velocity) - np.dot(c.velocity, x_B_T) * x_B_T))
+        replace(c, velocity=tuple(np.asarray(c.velocity) - np.dot(c.velocity, xB_T) * xB_T))
         for c in srun.scenario.cases
     )
-    scen = Scenario(**{**srun.scenario.__dict__, "name": "fig6a_held", "cases": cases})
-    held = run_scenario(system, scen, tr)
-    runs = [r.result for r in held.runs]
-    T = min(r.t[-1] for r in runs)
-    return spread(runs, 0.0, 0.5), spread(runs, T - 5.0, T), held
+    held = run_scenario(system, replace(srun.scenario, name="fig6a_held", cases=cases), tr)
+    return (*early_late_spread([r.result for r in held.runs]), held)
+
+
+def fig6a_supplement(system, tr, srun) -> list:
+    """Report lines for the supplementary fig6a runs (:func:`fig6a_telescope_held`)."""
+    a, b, held = fig6a_telescope_held(system, tr, srun)
+    fx0 = ", ".join(f"{r.result.nozzle_load_B[1, 0]:.0f}" for r in held.runs)
+    return [
+        "### fig6a with the telescope held at the start (supplementary)",
+        "",
+        "The conventions give the receiver's centre of mass the whole horizontal velocity, so "
+        "its component along the boom starts the telescope sliding. Removing that component "
+        "(the same three cases, velocity projected normal to the boom at trim, EB static at "
+        f"t = 0) makes the first loads small (fx at t = {held.runs[0].result.t[1]:.2f} s: {fx0} "
+        f"N), but the spread is still {a:.0f} N over the first 0.5 s against {b:.0f} N over "
+        "the last 5 s. Near trim the response is close to linear in the disturbance, so the "
+        "loads of 0.1, -0.1 and -0.2 m/s scale with it from the first instant, and the "
+        "longitudinal modes are damped, so they do not drift apart later. The paper's "
+        "'nearly the same at first' is not reproduced by either reading.",
+        "",
+    ]
 
 
 def report(sruns: dict, findings: list, out: Path, supplement: list | None = None) -> str:
@@ -238,7 +230,7 @@ def cmd_study(args) -> int:
     from .trim import trim
 
     tr = trim(system, raise_on_failure=True)
-    signal.signal(signal.SIGTERM, _terminate_as_exit)
+    signal.signal(signal.SIGTERM, terminate_as_exit)
     sruns = {}
     t0 = time.perf_counter()
     total = sum(len(s.cases) for s in scens)
@@ -248,22 +240,7 @@ def cmd_study(args) -> int:
         write_scenario(sr, out / s.name)
         sruns[s.name] = sr
     findings = all_findings(sruns)
-    a, b, held = fig6a_telescope_held(system, tr, sruns["fig6a"])
-    fx0 = ", ".join(f"{r.result.nozzle_load_B[1, 0]:.0f}" for r in held.runs)
-    supplement = [
-        "### fig6a with the telescope held at the start (supplementary)",
-        "",
-        "The conventions give the receiver's centre of mass the whole horizontal velocity, so "
-        "its component along the boom starts the telescope sliding. Removing that component "
-        "(the same three cases, velocity projected normal to the boom at trim, EB static at "
-        f"t = 0) makes the first loads small (fx at t = {held.runs[0].result.t[1]:.2f} s: {fx0} "
-        f"N), but the spread is still {a:.0f} N over the first 0.5 s against {b:.0f} N over "
-        "the last 5 s. Near trim the response is close to linear in the disturbance, so the "
-        "loads of 0.1, -0.1 and -0.2 m/s scale with it from the first instant, and the "
-        "longitudinal modes are damped, so they do not drift apart later. The paper's "
-        "'nearly the same at first' is not reproduced by either reading.",
-        "",
-    ]
+    supplement = fig6a_supplement(system, tr, sruns["fig6a"])
     atomic_write_text(out / "report.md", report(sruns, findings, out, supplement))
     atomic_write_text(
         out / "findings.json",

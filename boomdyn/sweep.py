@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cliargs import whole_number
 from .errors import ConfigError
 from .params import read_toml
 from .scenario import (
@@ -164,8 +165,8 @@ def load_sweep(path: str | Path) -> Sweep:
     return parse_sweep(read_toml(p), str(p))
 
 
-def summary_row(result, trim_theta: float) -> dict:
-    """The summary of one case result (units in the names)."""
+def summary_row(result, theta_trim: float) -> dict:
+    """The summary of one case result (units in the names); ``theta_trim`` [rad]."""
     from .runner import load_statistics
 
     q = np.nan_to_num(result.q)
@@ -174,7 +175,7 @@ def summary_row(result, trim_theta: float) -> dict:
         t_end_s=float(result.t[-1]),
         switches=len(result.switches()),
         **load_statistics(result),
-        peak_abs_dtheta_deg=float(np.max(np.abs(q[:, 1] - trim_theta)) * 180.0 / math.pi),
+        peak_abs_dtheta_deg=float(np.max(np.abs(q[:, 1] - theta_trim)) * 180.0 / math.pi),
         peak_abs_phi_deg=float(np.max(np.abs(q[:, 0])) * 180.0 / math.pi),
         rhs_calls=int(result.nfev),
         message=result.message,
@@ -185,9 +186,12 @@ def summary_row(result, trim_theta: float) -> dict:
 _STATE: dict = {}
 
 
-def _init_worker(sweep: Sweep, config, urdf, backend: str, alas_path) -> None:
-    """Build the system, trim and ALAS once per process (deterministic: every process gets the
-    same trim bit for bit)."""
+def prepare(sweep: Sweep, config, urdf, backend: str, alas_path) -> dict:
+    """Build (and so validate) the system, trim it and load the ALAS, once per process for these
+    arguments (deterministic: every process gets the same trim bit for bit). Returns the state."""
+    args = (sweep, config, urdf, backend, alas_path)
+    if _STATE.get("args") == args:
+        return _STATE
     from .alas import load_alas
     from .system import System
     from .trim import trim
@@ -195,7 +199,11 @@ def _init_worker(sweep: Sweep, config, urdf, backend: str, alas_path) -> None:
     system = System.build(config, urdf, backend=backend)
     ba = system.config.boom_aero
     alas = load_alas(alas_path, rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
-    _STATE.update(sweep=sweep, system=system, trim=trim(system, raise_on_failure=True), alas=alas)
+    _STATE.clear()
+    _STATE.update(
+        args=args, sweep=sweep, system=system, alas=alas, trim=trim(system, raise_on_failure=True)
+    )
+    return _STATE
 
 
 def _run_one(k: int) -> dict:
@@ -229,7 +237,7 @@ def run_sweep(
     args = (sweep, config, urdf, backend, alas_path)
     try:
         if workers <= 1 or "fork" in multiprocessing.get_all_start_methods():
-            _init_worker(*args)
+            prepare(*args)
         if workers <= 1:
             for k in range(n):
                 rows.append(_run_one(k))
@@ -241,7 +249,7 @@ def run_sweep(
             else:
                 pool = dict(
                     mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_init_worker,
+                    initializer=prepare,
                     initargs=args,
                 )
             chunk = max(1, min(8, n // (8 * workers)))  # small: an interrupt waits for one
@@ -336,23 +344,13 @@ def plot_sweep(sweep: Sweep, rows: list, path: Path) -> bool:
 
 
 # ------------------------------------------------------------------ CLI
-def _workers(text: str) -> int:
-    import argparse
-
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if not 1 <= n <= 256:
-        raise argparse.ArgumentTypeError(f"must be 1 ... 256, got {n}")
-    return n
-
-
 def register_sweep(sub, add_common):
     p = sub.add_parser("sweep", help="run a grid of cases in parallel, one summary row each")
     p.add_argument("file", help="sweep TOML file (see boomdyn/sweep.py)")
     p.add_argument("--out", metavar="DIR", help="output folder (default out/<sweep name>)")
-    p.add_argument("--workers", type=_workers, default=1, help="worker processes (default 1)")
+    p.add_argument(
+        "--workers", type=whole_number(1, 256), default=1, help="worker processes (default 1)"
+    )
     p.add_argument("--backend", choices=("pinocchio", "kane"), default="pinocchio")
     p.add_argument("--alas", metavar="FILE", help="fuzzy ALAS rule base TOML (default: packaged)")
     p.add_argument("--no-plots", action="store_true", help="skip sweep.png")
@@ -363,19 +361,14 @@ def register_sweep(sub, add_common):
 def cmd_sweep(args) -> int:
     import json
 
-    from .alas import load_alas
+    from .cliargs import check_writable_dir, terminate_as_exit
     from .simulate import atomic_write_text
-    from .study import _terminate_as_exit, check_writable_dir
-    from .system import System
-    from .trim import trim
 
     sweep = load_sweep(args.file)
     out = Path(args.out) if args.out else Path("out") / sweep.name
     check_writable_dir(out, "--out")
-    system = System.build(args.config, args.urdf, backend=args.backend)  # validates both files
-    ba = system.config.boom_aero
-    load_alas(args.alas, rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
-    tr = trim(system, raise_on_failure=True)
+    # validates the parameter file, URDF and rule base, and trims, before anything is written
+    tr = prepare(sweep, args.config, args.urdf, args.backend, args.alas)["trim"]
     n = len(sweep.scenario.cases)
     print(
         f"boomdyn sweep {sweep.name}: {n} cases on {args.workers} worker(s) -> {out}/",
@@ -389,7 +382,7 @@ def cmd_sweep(args) -> int:
 
     import signal
 
-    signal.signal(signal.SIGTERM, _terminate_as_exit)
+    signal.signal(signal.SIGTERM, terminate_as_exit)
 
     def write(rows, note):
         out.mkdir(parents=True, exist_ok=True)

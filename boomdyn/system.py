@@ -74,29 +74,31 @@ def check_against_model(config: Config, geometry, source: str, urdf_source: str)
     """The parameter file must fit the URDF it is used with: the disconnect envelope inside the
     joints' mechanical limits, the boom surfaces on the fixed boom."""
     env, lim = config.envelope, geometry.joint_limits
-    checks = (
-        ("envelope.l_min_m", env.l_min, "l", "m", 1.0),
-        ("envelope.l_max_m", env.l_max, "l", "m", 1.0),
-        ("envelope.theta_min_deg", env.theta_min, "theta", "deg", DEG),
-        ("envelope.theta_max_deg", env.theta_max, "theta", "deg", DEG),
-        ("envelope.phi_max_deg", env.phi_max, "phi", "deg", DEG),
-        ("envelope.phi_max_deg", -env.phi_max, "phi", "deg", DEG),
+    checks = (  # (joint, unit, scale, envelope (key, value) pairs)
+        ("l", "m", 1.0, (("envelope.l_min_m", env.l_min), ("envelope.l_max_m", env.l_max))),
+        (
+            "theta",
+            "deg",
+            DEG,
+            (("envelope.theta_min_deg", env.theta_min), ("envelope.theta_max_deg", env.theta_max)),
+        ),
+        (
+            "phi",
+            "deg",
+            DEG,
+            (("envelope.phi_max_deg", -env.phi_max), ("envelope.phi_max_deg", env.phi_max)),
+        ),
     )
-    for key, value, joint, unit, scale in checks:
+    for joint, unit, scale, ends in checks:
         lo, hi = lim[joint]
-        if not lo <= value <= hi:
-            shown = (
-                f"{value / scale:g}"
-                if joint != "phi"
-                else f"-{env.phi_max / scale:g} ... {env.phi_max / scale:g}"
-            )
-            raise ConfigError(
-                source,
-                key,
-                f"{shown} {unit} lies outside joint "
-                f"{joint}'s limits {lo / scale:g} ... {hi / scale:g} "
-                f"{unit} in {urdf_source}",
-            )
+        for key, value in ends:
+            if not lo <= value <= hi:
+                raise ConfigError(
+                    source,
+                    key,
+                    f"{value / scale:g} {unit} lies outside joint {joint}'s limits "
+                    f"{lo / scale:g} ... {hi / scale:g} {unit} in {urdf_source}",
+                )
     for name in ("elevator", "rudder"):
         arm = getattr(config.boom_aero, name).arm
         if arm > geometry.L_FB:

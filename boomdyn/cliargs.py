@@ -1,0 +1,62 @@
+"""Command-line argument checks shared by the subcommands: argparse types, the output-folder probe
+and SIGTERM as a clean exit. Each failure is one line (exit status 2, nothing written)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from .errors import ConfigError
+
+
+def whole_number(lo: int, hi: int | None = None):
+    """argparse type: an integer in [lo, hi] (no upper bound when ``hi`` is None)."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if n < lo or (hi is not None and n > hi):
+            bound = f">= {lo}" if hi is None else f"{lo} ... {hi}"
+            raise argparse.ArgumentTypeError(f"must be {bound}, got {n}")
+        return n
+
+    return parse
+
+
+def positive_number(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not (x > 0 and math.isfinite(x)):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return x
+
+
+def check_writable_dir(path: Path, flag: str) -> None:
+    """Fail before any work (one line, exit 2) if results cannot be written under ``path``; the
+    probe leaves nothing behind."""
+    if path.exists() and not path.is_dir():
+        raise ConfigError("<command line>", flag, f"{path} exists and is not a directory")
+    anc = path
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir():
+        raise ConfigError("<command line>", flag, f"cannot create {path}: {anc} is not a directory")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".boomdyn-probe-", dir=anc))
+    except OSError as exc:
+        raise ConfigError(
+            "<command line>", flag, f"cannot write under {anc}: {exc.strerror}"
+        ) from None
+
+
+def terminate_as_exit(signum, frame):
+    """SIGTERM handler: raise SystemExit, so atomic writes clean up and finished work is kept."""
+    raise SystemExit(128 + signum)
