@@ -22,6 +22,8 @@ if sys.argv[1] == "run":
     r = simulate(s.plant, y0, 600.0, inputs=tr.inputs, options=SimOptions(output_dt=0.02))
     print(f"{r.status}: {r.t[-1]:.0f} s simulated in {time.perf_counter() - t0:.1f} s, "
           f"{len(r.t)} samples, {len(r.switches())} switches")
+status = dict(line.split(":", 1) for line in open("/proc/self/status") if ":" in line)
+print("ANON", int(status["RssAnon"].split()[0]) / 1024.0)
 """
 
 
@@ -31,15 +33,22 @@ def child_peak_mb(mode):
         [sys.executable, "-c", CHILD, mode], capture_output=True, text=True, check=True
     )
     after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return max(after, before) / 1024.0, out.stdout.strip()
+    lines = out.stdout.strip().splitlines()
+    anon = float(lines[-1].split()[1])
+    return max(after, before) / 1024.0, anon, " ".join(lines[:-1])
 
 
 def main():
-    base, _ = child_peak_mb("imports")
-    peak, msg = child_peak_mb("run")
-    print(f"imports + trim only       : {base:7.1f} MB peak RSS")
+    base, base_anon, _ = child_peak_mb("imports")
+    peak, anon, msg = child_peak_mb("run")
+    print(f"imports + trim only       : {base:7.1f} MB peak RSS, {base_anon:6.1f} MB anonymous")
     print(f"600 s run                 : {peak:7.1f} MB peak RSS  ({msg})")
     print(f"the run itself adds about : {peak - base:7.1f} MB")
+    print(
+        f"anonymous (private) memory at the end of the 600 s run: {anon:.1f} MB; the rest of "
+        "the RSS is shared library pages mapped from files (libllvmlite alone maps 35-93 MB "
+        "of the same file depending on the page cache), the same for every worker"
+    )
 
 
 if __name__ == "__main__":
