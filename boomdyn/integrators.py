@@ -4,13 +4,11 @@
 - :class:`Rk45`: Dormand-Prince 5(4), for runs whose steps are capped by a sampled controller
   (one 12-stage DOP853 step per 20 ms sample is far more accurate than asked; see benchmarks).
 
-Same methods, coefficient tables, error norms and step-size control as scipy's ``DOP853`` and
-``RK45``; the stage arithmetic is compiled (numba) and a solver restarts in place (a new segment
-after an event or a controller sample) without being rebuilt. scipy's generic solvers spend about
-12 us of Python per stage, as much as the coupled model's whole right-hand side.
-
-The DOP853 tables come from scipy's (non-public) coefficient module; if it cannot be imported the
-simulator falls back to scipy's own ``DOP853`` class (same steps, slower).
+Same methods, coefficient tables, error norms, step-size control and first-step choice as scipy's
+``DOP853`` and ``RK45`` (tables in :mod:`boomdyn.rk_tables`); the stage arithmetic is compiled
+(numba) and a solver restarts in place (a new segment after an event or a controller sample) without
+being rebuilt. scipy's generic solvers spend about 12 us of Python per stage, as much as the coupled
+model's whole right-hand side. Nothing here imports scipy (see :mod:`boomdyn.roots` for why).
 """
 
 from __future__ import annotations
@@ -18,17 +16,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import RK45 as _SciRK45
 
 from aero._jit import njit
 
-try:  # scipy's tables for DOP853 (Hairer's coefficients) and its initial step selection
-    from scipy.integrate._ivp import dop853_coefficients as _C
-    from scipy.integrate._ivp.common import select_initial_step as _select_initial_step
-
-    HAVE_TABLES = True
-except ImportError:  # pragma: no cover
-    HAVE_TABLES = False
+from . import rk_tables as _T
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 #: smallest step [s]: nothing in the coupled system is faster than microseconds, so a step that
@@ -86,6 +77,36 @@ def _dense_eval(F, y_old, x, out):
         out[i] += y_old[i]
 
 
+def _rms(x) -> float:
+    return float(np.linalg.norm(x)) / x.size**0.5
+
+
+def initial_step(fun, t0, y0, f0, t_bound, order, rtol, atol) -> float:
+    """First step size [s] of a forward integration from (t0, y0) with f0 = fun(t0, y0).
+
+    Hairer, Norsett & Wanner, *Solving ODEs I*, section II.4 ("starting step size"): a step
+    h0 = 0.01 |y0| / |f0| in the weighted RMS norm (1e-6 if either is tiny), one explicit
+    Euler step to estimate |y''| from the change of f, and h1 with h1^(order+1) max(|f0|, |y''|)
+    = 0.01; the result is min(100 h0, h1), never past t_bound (the rule scipy uses).
+    """
+    span = t_bound - t0
+    if y0.size == 0:
+        return math.inf
+    if span <= 0.0:
+        return 0.0
+    scale = atol + np.abs(y0) * rtol
+    d0, d1 = _rms(y0 / scale), _rms(f0 / scale)
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, span)
+    f1 = fun(t0 + h0, y0 + h0 * f0)
+    d2 = _rms((f1 - f0) / scale) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1 / (order + 1))
+    return min(100 * h0, h1, span)
+
+
 class Dense:
     """Interpolant over the last step: ``dense(t)`` for t_old <= t <= t."""
 
@@ -105,19 +126,19 @@ class Dop853:
     def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
         self.fun = fun
         self.rtol, self.atol = float(rtol), float(atol)
-        self.n_stages = _C.N_STAGES
-        self.A = np.ascontiguousarray(_C.A[: self.n_stages, : self.n_stages])
-        self.B = np.ascontiguousarray(_C.B)
-        self.C = np.ascontiguousarray(_C.C[: self.n_stages])
-        self.E3, self.E5 = np.ascontiguousarray(_C.E3), np.ascontiguousarray(_C.E5)
-        self.D = np.ascontiguousarray(_C.D)
-        self.A_EXTRA = np.ascontiguousarray(_C.A[self.n_stages + 1 :])
-        self.C_EXTRA = np.ascontiguousarray(_C.C[self.n_stages + 1 :])
+        self.n_stages = _T.DOP853_N_STAGES
+        self.A = np.ascontiguousarray(_T.DOP853_A[: self.n_stages, : self.n_stages])
+        self.B = np.ascontiguousarray(_T.DOP853_B)
+        self.C = np.ascontiguousarray(_T.DOP853_C[: self.n_stages])
+        self.E3, self.E5 = np.ascontiguousarray(_T.DOP853_E3), np.ascontiguousarray(_T.DOP853_E5)
+        self.D = np.ascontiguousarray(_T.DOP853_D)
+        self.A_EXTRA = np.ascontiguousarray(_T.DOP853_A[self.n_stages + 1 :])
+        self.C_EXTRA = np.ascontiguousarray(_T.DOP853_C[self.n_stages + 1 :])
         n = len(y0)
-        self.K_ext = np.empty((_C.N_STAGES_EXTENDED, n))
+        self.K_ext = np.empty((_T.DOP853_N_STAGES_EXTENDED, n))
         self.K = self.K_ext[: self.n_stages + 1]
         self._ys = np.empty(n)
-        self._order = 7  # error estimator order
+        self._order = _T.DOP853_ERROR_ORDER
         self.restart(t0, y0, t_bound, first_step, f0)
 
     def _error(self, h, y, y_new):
@@ -129,17 +150,8 @@ class Dop853:
         self.y_old = None
         self.f = np.array(f0, float) if f0 is not None else self.fun(self.t, self.y)
         if first_step is None:
-            self.h_abs = _select_initial_step(
-                self.fun,
-                self.t,
-                self.y,
-                t_bound,
-                np.inf,
-                self.f,
-                1.0,
-                self._order,
-                self.rtol,
-                self.atol,
+            self.h_abs = initial_step(
+                self.fun, self.t, self.y, self.f, t_bound, self._order, self.rtol, self.atol
             )
         else:
             self.h_abs = float(first_step)
@@ -213,7 +225,7 @@ class Dop853:
         for k, s in enumerate(range(self.n_stages + 1, K.shape[0])):
             _stage_state(self.y_old, K, self.A_EXTRA[k], s, h, self._ys)
             K[s] = self.fun(self.t_old + self.C_EXTRA[k] * h, self._ys.copy())
-        F = np.empty((_C.INTERPOLATOR_POWER, len(self.y)))
+        F = np.empty((_T.DOP853_INTERPOLATOR_POWER, len(self.y)))
         dy = self.y - self.y_old
         F[0] = dy
         F[1] = h * K[0] - dy
@@ -250,21 +262,21 @@ class _RkDense:
 
 
 class Rk45(Dop853):
-    """Dormand-Prince 5(4) with scipy's RK45 tables (public class attributes)."""
+    """Dormand-Prince 5(4) (tables :data:`boomdyn.rk_tables.RK45_A` ...)."""
 
     def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
         self.fun = fun
         self.rtol, self.atol = float(rtol), float(atol)
-        self.n_stages = _SciRK45.n_stages
-        self.A = np.ascontiguousarray(_SciRK45.A)
-        self.B = np.ascontiguousarray(_SciRK45.B)
-        self.C = np.ascontiguousarray(_SciRK45.C)
-        self.E = np.ascontiguousarray(_SciRK45.E)
-        self.P = np.ascontiguousarray(_SciRK45.P)
+        self.n_stages = _T.RK45_N_STAGES
+        self.A = np.ascontiguousarray(_T.RK45_A)
+        self.B = np.ascontiguousarray(_T.RK45_B)
+        self.C = np.ascontiguousarray(_T.RK45_C)
+        self.E = np.ascontiguousarray(_T.RK45_E)
+        self.P = np.ascontiguousarray(_T.RK45_P)
         n = len(y0)
         self.K = np.empty((self.n_stages + 1, n))
         self._ys = np.empty(n)
-        self._order = 4  # error estimator order
+        self._order = _T.RK45_ERROR_ORDER
         self.restart(t0, y0, t_bound, first_step, f0)
 
     def _error(self, h, y, y_new):

@@ -17,14 +17,15 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.optimize import root
 
 from aero.receiver import StabilityDerivativeReceiver
 
 from .coupled import CoupledModel
+from .errors import TrimError
 from .kinematics import COORDINATES, I_L
 from .params import Friction
 from .plant import Plant
+from .roots import newton
 from .system import System
 from .trim import TrimResult
 
@@ -200,7 +201,9 @@ class FreeReceiver:
             d = self.rhs(x, ctrl)
             return np.array([d[0], d[2], d[4]])
 
-        sol = root(res, [0.03, -0.03, 1e4], method="hybr", options=dict(xtol=1e-14))
+        sol = newton(res, [0.03, -0.03, 1e4], xtol=1e-14)
+        if not sol.success or np.max(np.abs(sol.fun)) > 1e-9:
+            raise TrimError(f"free-receiver trim did not converge: {sol.message}")
         al, de, T = sol.x
         ctrl = dict(elevator=de, aileron=0.0, rudder=0.0, thrust=T, alpha_ref=al)
         x0 = np.array([self.V * math.cos(al), 0, self.V * math.sin(al), 0, 0, 0, 0, al, 0])

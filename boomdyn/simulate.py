@@ -1,8 +1,10 @@
 """Time integration of the coupled system with exact EB switching and disconnect events.
 
-The integrator is scipy's DOP853 (or RK45) stepped explicitly: after each step the switching and
-envelope functions are evaluated, and a sign change is located by Brent's method on the step's dense
-output, so events land on the switching surface itself (not on the paper's threshold, section 2.3).
+The integrator is DOP853 (or RK45) stepped explicitly (:mod:`boomdyn.integrators`: scipy's methods
+and step control without scipy's per-stage overhead). After each step the switching and envelope
+functions are evaluated, and a sign change is located by Brent's method
+(:func:`boomdyn.roots.brent`) on the step's dense output, so events land on the switching surface
+itself (not on the paper's threshold, section 2.3).
 
 Switching (paper section 2.3):
 - static -> moving when |F12x| reaches F0 (switching function ``F0 - |F12x|``), sliding in the
@@ -23,10 +25,8 @@ import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import DOP853, RK45
-from scipy.optimize import brentq
 
-from .integrators import HAVE_TABLES, Dop853, Rk45
+from .integrators import Dop853, Rk45
 from .kinematics import (
     COORDINATES,
     I_L,
@@ -38,6 +38,7 @@ from .kinematics import (
 )
 from .params import Envelope
 from .plant import Inputs, Plant
+from .roots import brent
 
 EB_MODES = ("switching", "static", "moving")
 #: singularity guards: |theta_t| may not reach 89 deg (nozzle gimbal: the revolute chain's mass
@@ -50,7 +51,6 @@ GUARD_NAMES = (
     "theta reached 1 deg: the paper's generalized speeds are singular (csc theta, Eq. 12)",
     "theta reached 179 deg: the paper's generalized speeds are singular (csc theta, Eq. 12)",
 )
-_SOLVERS = {"DOP853": DOP853, "RK45": RK45}
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ class SimOptions:
     max_events: int = 20000
 
     def __post_init__(self):
-        if self.method not in ("auto", *_SOLVERS):
+        if self.method not in ("auto", "DOP853", "RK45"):
             raise ValueError(f"method must be auto, DOP853 or RK45, got {self.method!r}")
         if self.eb_mode not in EB_MODES:
             raise ValueError(f"eb_mode must be one of {EB_MODES}, got {self.eb_mode!r}")
@@ -265,6 +265,42 @@ def initial_mode(plant: Plant, y0, inputs: Inputs, eb_mode: str):
     return ("moving", 1.0 if out.f12x >= 0 else -1.0)
 
 
+class _Samples:
+    """The output grid as it is filled: time, state, EB mode and boom surface deflections.
+
+    Rows go into arrays that grow by doubling up to the grid size ``n_grid`` (a 600 s run at 50 Hz
+    is 30001 rows, 3 MB), then by an eighth for the event samples beyond the grid; not into a list
+    of small arrays (about three times the memory at its peak)."""
+
+    def __init__(self, n_grid: int):
+        self.n, self.n_grid = 0, n_grid
+        cap = max(1, min(n_grid, 1024))
+        self.t, self.y, self.surfaces = np.empty(cap), np.empty((cap, 12)), np.empty((cap, 2))
+        self.mode: list = []
+
+    def add(self, t, y, mode, elevator, rudder):
+        k = self.n
+        if k == len(self.t):
+            cap = min(2 * k, self.n_grid) if k < self.n_grid else k + max(64, k // 8)
+            self.t = np.resize(self.t, cap)
+            self.y = np.resize(self.y, (cap, 12))
+            self.surfaces = np.resize(self.surfaces, (cap, 2))
+        self.t[k], self.y[k], self.surfaces[k] = t, y, (elevator, rudder)
+        self.mode.append(mode)
+        self.n = k + 1
+
+    def arrays(self):
+        """(t (n,), y (n, 12), surfaces (n, 2)), owning exactly n rows."""
+        n = self.n
+        if len(self.t) != n:
+            self.t, self.y, self.surfaces = (
+                self.t[:n].copy(),
+                self.y[:n].copy(),
+                self.surfaces[:n].copy(),
+            )
+        return self.t, self.y, self.surfaces
+
+
 def simulate(
     plant: Plant,
     y0,
@@ -317,11 +353,11 @@ def simulate(
         boom_elevator=inputs.boom_elevator, boom_rudder=inputs.boom_rudder, receiver=inputs.receiver
     )
 
-    def inputs_at(t, fresh=False):
-        """Inputs at time t (one reused object on the hot path; ``fresh`` for keeping)."""
+    def inputs_at(t):
+        """Inputs at time t (one reused object: read it before the next call)."""
         if holds is None:
             return inputs
-        obj = Inputs(receiver=inputs.receiver) if fresh else held
+        obj = held
         he, hr = holds  # SurfaceHold.value, inlined: this runs at every right-hand side
         de = he.d_k + he.r_k * (t - he.t_k)
         dr = hr.d_k + hr.r_k * (t - hr.t_k)
@@ -363,13 +399,13 @@ def simulate(
             return F0 - abs(f12x)
         return mode[1] * y[6 + I_L]
 
-    samples_t, samples_y, samples_mode, samples_in = [], [], [], []
     events: list[Event] = []
     mode = initial_mode(plant, y, inputs, opt.eb_mode)
     if opt.eb_mode == "static" or abs(y[6 + I_L]) <= U6_AT_REST:
         y[6 + I_L] = 0.0
     grid_dt = opt.output_dt
     n_grid = int(math.floor(t_final / grid_dt + 1e-9))
+    samples = _Samples(n_grid + 1)
     next_k = 0  # next grid index to record
 
     def record_until(t_hi, solver, include_hi=False, y_hi=None):
@@ -382,9 +418,9 @@ def simulate(
             if tk == t_hi and not include_hi:
                 break
             if solver is None:
-                yk = y.copy()
+                yk = y
             elif y_hi is not None and abs(tk - t_hi) <= 1e-13 * max(1.0, t_hi):
-                yk = y_hi.copy()
+                yk = y_hi
             else:
                 dense = dense or solver.dense_output()
                 yk = dense(tk)
@@ -392,10 +428,8 @@ def simulate(
             next_k += 1
 
     def add_sample(tk, yk):
-        samples_t.append(tk)
-        samples_y.append(yk)
-        samples_mode.append(mode)
-        samples_in.append(inputs_at(tk, fresh=True))  # the holds change later: keep them now
+        inp = inputs_at(tk)  # the holds change later: keep the deflections now
+        samples.add(tk, yk, mode, inp.boom_elevator, inp.boom_rudder)
 
     status, message = "completed", f"reached t = {t_final:g} s"
     t = 0.0
@@ -415,7 +449,7 @@ def simulate(
             mode, ev = _switch(plant, 0.0, y, mode, inputs_at(0.0), F0)
             ev.detail += " (already at the start)"
             events.append(ev)
-            samples_mode[-1] = mode
+            samples.mode[-1] = mode
     ctrl_dt = controller.dt if controller is not None else math.inf
     method = opt.method
     if method == "auto":
@@ -540,8 +574,12 @@ def simulate(
                     tr = (
                         ta
                         if ga <= 0
-                        else brentq(
-                            g_of, ta, tb, args=(kind, i), xtol=1e-14, rtol=4 * np.finfo(float).eps
+                        else brent(
+                            lambda tt, kind=kind, i=i: g_of(tt, kind, i),
+                            ta,
+                            tb,
+                            xtol=1e-14,
+                            rtol=4 * np.finfo(float).eps,
                         )
                     )
                     roots.append((tr, kind, i))
@@ -560,7 +598,7 @@ def simulate(
                             f"disconnect at t = {t_e:.6f} s: {env_names[i]}",
                         )
                         events.append(Event(t_e, "disconnect", env_names[i]))
-                    add_sample(t_e, y.copy())
+                    add_sample(t_e, y)
                     break
                 prev = mode
                 mode, ev = _switch(
@@ -572,7 +610,7 @@ def simulate(
                         f"more than {opt.max_events} events by t = {t_e:.9g} s (chattering)"
                     )
                 just_switched = prev
-                add_sample(t_e, y.copy())
+                add_sample(t_e, y)
                 break
     except _Failure as exc:
         status, message = "failed", str(exc)
@@ -582,10 +620,8 @@ def simulate(
         events.append(Event(t, "failure", message))
     return _assemble(
         plant,
-        samples_t,
-        samples_y,
-        samples_mode,
-        samples_in,
+        samples,
+        inputs,
         events,
         status,
         message,
@@ -638,21 +674,18 @@ def _interior_crossing(solver, mode, F0, g0, g1, t0, t1, g_switch, plant, inputs
 
 
 def _restart(solver, fun, t, y, t_stop, h_prev, opt, cache, reuse, method):
-    """A solver from (t, y) to t_stop: the lean DOP853 restarted in place (with f(t, y) from the
-    cache at a controller sample, where it is unchanged), or a new scipy solver (RK45, or DOP853
-    where scipy's tables are not importable)."""
+    """A solver from (t, y) to t_stop: the lean DOP853 or RK45 restarted in place (with f(t, y)
+    from the cache at a controller sample, where it is unchanged)."""
     first = min(h_prev, t_stop - t) if h_prev else None
     f0 = None
     if reuse["ok"]:
         reuse["ok"] = False
         f0 = cache["dy"]
-    if method == "RK45" or HAVE_TABLES:
-        if solver is None:
-            cls = Rk45 if method == "RK45" else Dop853
-            return cls(fun, t, y, t_stop, opt.rtol, opt.atol, first_step=first, f0=f0)
-        solver.restart(t, y, t_stop, first_step=first, f0=f0)
-        return solver
-    return _SOLVERS[method](fun, t, y, t_stop, rtol=opt.rtol, atol=opt.atol, first_step=first)
+    if solver is None:
+        cls = Rk45 if method == "RK45" else Dop853
+        return cls(fun, t, y, t_stop, opt.rtol, opt.atol, first_step=first, f0=f0)
+    solver.restart(t, y, t_stop, first_step=first, f0=f0)
+    return solver
 
 
 def _switch(plant: Plant, t, y, mode, inputs, F0, can_stick=True):
@@ -686,13 +719,13 @@ def _switch(plant: Plant, t, y, mode, inputs, F0, can_stick=True):
     )
 
 
-def _assemble(plant, ts, ys, modes, ins, events, status, message, nfev):
-    n = len(ts)
-    t = np.array(ts, dtype=float)
-    Y = np.array(ys, dtype=float).reshape(n, 12)
+def _assemble(plant, samples, inputs, events, status, message, nfev):
+    n = samples.n
+    t, Y, surfaces = samples.arrays()
+    modes = samples.mode
+    el, ru = surfaces[:, 0].copy(), surfaces[:, 1].copy()
     nl = np.zeros((n, 3))
     f12x = np.zeros(n)
-    el, ru = np.zeros(n), np.zeros(n)
     u = np.zeros((n, 6))
     p = np.zeros((n, 3))
     m = plant.model
@@ -700,8 +733,9 @@ def _assemble(plant, ts, ys, modes, ins, events, status, message, nfev):
     lever = g.p_NR_R
     views = plant.backend == "pinocchio"  # evaluate leaves Pinocchio's kinematics current
     calls = plant.calls
+    inp = Inputs(receiver=inputs.receiver)  # one object, its deflections set per sample
     for k in range(n):
-        inp = ins[k]
+        inp.boom_elevator, inp.boom_rudder = el[k], ru[k]
         try:
             out = plant.evaluate(t[k], Y[k], modes[k], inp)
             nl[k], f12x[k] = out.nozzle_load_B, out.f12x
@@ -709,7 +743,6 @@ def _assemble(plant, ts, ys, modes, ins, events, status, message, nfev):
         except Exception:  # a failed state: keep NaN loads, the trajectory stays
             nl[k], f12x[k] = np.nan, np.nan
             ok = False
-        el[k], ru[k] = inp.boom_elevator, inp.boom_rudder
         if views and ok:
             p[k] = m.v_p_r + m.v_R_r @ lever
         else:
@@ -718,8 +751,8 @@ def _assemble(plant, ts, ys, modes, ins, events, status, message, nfev):
     plant.calls = calls  # post-processing is not integration work
     return SimResult(
         t=t,
-        q=Y[:, :6].copy(),
-        v=Y[:, 6:].copy(),
+        q=Y[:, :6],
+        v=Y[:, 6:],
         u=u,
         nozzle_load_B=nl,
         f12x=f12x,

@@ -15,11 +15,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import root
 
 from .errors import TrimError
 from .kinematics import COORDINATES, I_L, receiver_pose_T
 from .plant import Inputs
+from .roots import RootResult, newton
 from .system import System, nominal_coordinates, reach_problems
 
 DEG = math.pi / 180.0
@@ -38,7 +38,7 @@ class TrimResult:
     nozzle_load_B : (3,) [N];  f12x : [N]
     max_abs_acceleration : largest residual acceleration [rad/s^2 or m/s^2]
     success : bool;  message : str
-    solver : scipy OptimizeResult
+    solver : RootResult of the Newton iteration (:func:`boomdyn.roots.newton`)
     """
 
     q: np.ndarray
@@ -49,7 +49,7 @@ class TrimResult:
     max_abs_acceleration: float
     success: bool
     message: str
-    solver: object = None
+    solver: RootResult | None = None
     extra: dict = field(default_factory=dict)
 
     @property
@@ -167,7 +167,7 @@ def trim(
         bank = math.atan2(R_TR[2, 1], R_TR[2, 2])
         return np.r_[out.qdd[FREE], out.nozzle_load_B / W3, p - target, bank]
 
-    sol = root(residual, x0, method="hybr", options=dict(xtol=1e-14, maxfev=4000))
+    sol = newton(residual, x0, xtol=1e-14)
     x = sol.x.copy()
     # a symmetric request has a symmetric trim: the solver leaves its lateral unknowns (phi,
     # psi_t, phi_t, boom rudder, receiver aileron and rudder) at ~1e-29, not 0; exact zeros keep
@@ -191,7 +191,7 @@ def trim(
         solver=sol,
     )
     problems = []
-    # hybr may stop with "no further improvement" at the rounding floor: judge by the residuals
+    # judge by the residuals (the iteration may stop at the rounding floor, short of xtol)
     r_max = float(np.max(np.abs(residual(x))))
     if not np.all(np.isfinite(x)) or r_max > tol:
         why = sol.message.replace("\n", " ")
