@@ -17,9 +17,17 @@ from boomdyn.system import System
 from boomdyn.trim import trim
 
 
-def best_us(fn, number=5000, repeat=7):
-    fn()  # warm (numba kernels compiled or loaded from cache)
-    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+def best_us(fns, number=5000, rounds=9):
+    """Best time per call [us] of each callable, measured in interleaved rounds (every round
+    times each callable once), so that a burst of load on the machine hits the baseline and the
+    candidates alike instead of one ratio's numerator alone."""
+    for fn in fns:
+        fn()  # warm (numba kernels compiled or loaded from cache)
+    best = [float("inf")] * len(fns)
+    for _ in range(rounds):
+        for i, fn in enumerate(fns):
+            best[i] = min(best[i], timeit.timeit(fn, number=number) / number * 1e6)
+    return best
 
 
 def main():
@@ -39,29 +47,32 @@ def main():
         for b in ("fixed_boom", "extension_boom", "receiver")
     }
     dy = np.empty(12)
-    t_aba = best_us(lambda: pin.aba(m.model, m.data, qp, vp, tau, fext))
-    rows = [
+    cases = [
+        ("bare pin.aba (with fext)", lambda: pin.aba(m.model, m.data, qp, vp, tau, fext)),
         (
             "Plant.rhs, EB moving (integrator's call)",
-            best_us(lambda: plant.rhs(0.0, y, ("moving", 1.0), tr.inputs, dy)),
+            lambda: plant.rhs(0.0, y, ("moving", 1.0), tr.inputs, dy),
         ),
         (
             "Plant.rhs, EB static (integrator's call)",
-            best_us(lambda: plant.rhs(0.0, y, ("static", 0.0), tr.inputs, dy)),
+            lambda: plant.rhs(0.0, y, ("static", 0.0), tr.inputs, dy),
         ),
         (
             "Plant.evaluate, EB moving (+ loads)",
-            best_us(lambda: plant.evaluate(0.0, y, ("moving", 1.0), tr.inputs)),
+            lambda: plant.evaluate(0.0, y, ("moving", 1.0), tr.inputs),
         ),
         (
             "forward_dynamics moving, 3 applied wrenches",
-            best_us(lambda: m.forward_dynamics(q, v, "moving", applied, direction=1.0)),
+            lambda: m.forward_dynamics(q, v, "moving", applied, direction=1.0),
         ),
         (
             "forward_dynamics static, 3 applied wrenches",
-            best_us(lambda: m.forward_dynamics(q, v, "static", applied)),
+            lambda: m.forward_dynamics(q, v, "static", applied),
         ),
     ]
+    times = best_us([fn for _, fn in cases])
+    t_aba = times[0]
+    rows = [(name, t) for (name, _), t in zip(cases[1:], times[1:], strict=True)]
     print(f"{'bare pin.aba (with fext)':46s}: {t_aba:8.2f} us    1.0x")
     for name, t in rows:
         print(f"{name:46s}: {t:8.2f} us {t / t_aba:6.1f}x")
