@@ -148,7 +148,7 @@ class Dop853:
         """Start a new segment at (t0, y0) (``f0`` = fun(t0, y0) when already known)."""
         self.t, self.y, self.t_bound, self.t_old = float(t0), np.array(y0, float), t_bound, None
         self.y_old = None
-        self.f = np.array(f0, float) if f0 is not None else self.fun(self.t, self.y)
+        self.f = np.array(f0 if f0 is not None else self.fun(self.t, self.y), float)
         if first_step is None:
             self.h_abs = initial_step(
                 self.fun, self.t, self.y, self.f, t_bound, self._order, self.rtol, self.atol
@@ -163,12 +163,11 @@ class Dop853:
         K[0] = self.f
         for s in range(1, self.n_stages):
             _stage_state(y, K, A[s], s, h, ys)
-            K[s] = fun(t + C[s] * h, ys.copy())
+            K[s] = fun(t + C[s] * h, ys)
         y_new = np.empty_like(y)
         _stage_state(y, K, self.B, self.n_stages, h, y_new)
-        f_new = fun(t + h, y_new)
-        K[-1] = f_new
-        return y_new, f_new
+        K[-1] = fun(t + h, y_new)
+        return y_new, K[-1].copy()
 
     def step(self):
         """One accepted step (scipy's step-size control); returns None or a failure message."""
@@ -224,7 +223,7 @@ class Dop853:
         K, h = self.K_ext, self.h_previous
         for k, s in enumerate(range(self.n_stages + 1, K.shape[0])):
             _stage_state(self.y_old, K, self.A_EXTRA[k], s, h, self._ys)
-            K[s] = self.fun(self.t_old + self.C_EXTRA[k] * h, self._ys.copy())
+            K[s] = self.fun(self.t_old + self.C_EXTRA[k] * h, self._ys)
         F = np.empty((_T.DOP853_INTERPOLATOR_POWER, len(self.y)))
         dy = self.y - self.y_old
         F[0] = dy

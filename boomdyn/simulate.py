@@ -461,13 +461,18 @@ def simulate(
     cache = {}
     reuse = {"ok": False}
 
+    dy_buf, y_buf = np.empty(12), np.empty(12)
+    cache["y"], cache["dy"] = y_buf, dy_buf
+
     def fun(tt, yy):
+        """The integrator's right-hand side: returns one reused array (the solvers copy what they
+        keep), and caches (t, y, f12x, dy) of the last call."""
         # no finiteness check here (5 us a call): a non-finite stage makes the step's error norm
         # non-finite, and the step fails with that message
-        dy = np.empty(12)
-        f12x = plant.rhs(tt, yy, mode, inputs_at(tt), dy)
-        cache["t"], cache["y"], cache["f12x"], cache["dy"] = tt, yy, f12x, dy
-        return dy
+        cache["f12x"] = plant.rhs(tt, yy, mode, inputs_at(tt), dy_buf)
+        cache["t"] = tt
+        y_buf[:] = yy
+        return dy_buf
 
     def f12x_at(tt, yy):
         if cache.get("t") == tt and np.array_equal(cache.get("y"), yy):
