@@ -1,8 +1,8 @@
 """Root finders for the run path: Brent's bracketed scalar root and a damped Newton method.
 
 Both are textbook algorithms written here so that a simulation process (trim + integration) does not
-import ``scipy.optimize``: that import, with the ``scipy.linalg`` and ``scipy.special`` it pulls in,
-adds about 40 MB to every worker's resident memory (benchmarks/bench_memory.py), more than the whole
+import ``scipy.optimize``: that import, with ``scipy.special`` and ``scipy.integrate``, adds about
+25 MB to every worker's peak resident memory (benchmarks/README.md, "Memory"), more than the whole
 600 s trajectory. ``tests/test_roots.py`` checks both against scipy's ``brentq`` and ``root``.
 
 - :func:`brent`: R. P. Brent, *Algorithms for Minimization without Derivatives* (1973), ch. 4,

@@ -115,7 +115,8 @@ print(rc, ",".join(heavy) or "-")
 
 def test_the_run_path_imports_no_scipy_solvers(tmp_path):
     """Memory is an acceptance item (a 600 s run in <= 300 MB, benchmarks/bench_memory.py): in a
-    fresh install scipy.optimize with scipy.special adds ~40 MB of resident pages to each process.
+    fresh install scipy.optimize with scipy.special and scipy.integrate adds ~25 MB of resident
+    pages to each process.
     A `boomdyn run` (trim, switching, events, ALAS) must not import them. (scipy.linalg stays:
     numba imports it for its BLAS bindings.)"""
     out = subprocess.run(
