@@ -128,3 +128,39 @@ def test_the_run_path_imports_no_scipy_solvers(tmp_path):
     rc, heavy = out.stdout.split()
     assert rc == "0", out.stderr
     assert heavy == "-", f"the run path imported scipy.{heavy}"
+
+
+def test_trims_by_newton_match_trims_by_hybr(monkeypatch):
+    """The coupled trim with boomdyn's Newton and with scipy's hybr (the solver it replaced) on a
+    grid of flight conditions and receiver positions: both converge in the same cases, to the
+    same coordinates (to rounding: the residuals are scaled to O(1), the unknowns are O(1) rad
+    or m). benchmarks/README.md reports the same check on a 324-case grid."""
+    import itertools
+
+    import boomdyn.trim as trim_module
+    from boomdyn.params import FlightCondition, ReceiverPosition
+    from boomdyn.roots import RootResult
+    from boomdyn.system import System
+
+    def hybr(fun, x0, xtol=1e-14):
+        s = root(fun, x0, method="hybr", options=dict(xtol=xtol, maxfev=4000))
+        return RootResult(s.x, s.fun, bool(s.success), s.message, 0, s.nfev)
+
+    system = System.build()
+    grid = itertools.product([3000.0, 9000.0], [0.5, 0.8], [-13.0, -17.0], [-1.5, 0.0], [6.5, 9.5])
+    n_converged = 0
+    for alt, mach, x, y, z in grid:
+        cond = (FlightCondition(altitude=alt, mach=mach), ReceiverPosition(x=x, y=y, z=z))
+        ours = trim_module.trim(system, *cond)
+        with monkeypatch.context() as mp:
+            mp.setattr(trim_module, "newton", hybr)
+            ref = trim_module.trim(system, *cond)
+        converged = "did not converge" not in ours.message
+        assert converged == ("did not converge" not in ref.message), (cond, ours.message)
+        if converged:
+            n_converged += 1
+            assert np.max(np.abs(ours.q - ref.q)) < 1e-12, cond
+            assert ours.success == ref.success
+    # of 32, one fails in both: 9 km, Mach 0.5, x = -17 m, z = 6.5 m needs a boom elevator
+    # beyond its 20 deg limit (too little dynamic pressure to hold the boom there)
+    assert n_converged == 31
