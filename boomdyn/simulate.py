@@ -17,6 +17,7 @@ moves away from zero); if not, the switch is undone (a touch of the friction lim
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
@@ -166,14 +167,23 @@ class SimResult:
         "z_R_m",
     )
 
-    def to_csv(self, path=None) -> str:
-        """Write (atomically, via a temporary file and rename) or return the CSV text.
+    def to_csv(self, path=None) -> str | None:
+        """Write the CSV to ``path`` (atomically, via a temporary file and rename; rows are
+        streamed, not built in memory first) and return None, or return the CSV text.
 
         Angles in degrees, everything else SI; numbers with 12 significant digits (repr-stable, so
         the same run gives byte-identical files).
         """
+        if path is not None:
+            with atomic_writer(path) as fh:
+                self._write_csv(fh)
+            return None
         buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
+        self._write_csv(buf)
+        return buf.getvalue()
+
+    def _write_csv(self, fh) -> None:
+        w = csv.writer(fh, lineterminator="\n")
         w.writerow(self.CSV_COLUMNS)
         deg = 180.0 / math.pi
         for k in range(len(self.t)):
@@ -196,20 +206,18 @@ class SimResult:
                 f"{x:.12g}" for x in (self.elevator[k] * deg, self.rudder[k] * deg, *self.p_TR_T[k])
             ]
             w.writerow(txt)
-        text = buf.getvalue()
-        if path is not None:
-            atomic_write_text(path, text)
-        return text
 
 
-def atomic_write_text(path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file in the same folder and a rename."""
+@contextlib.contextmanager
+def atomic_writer(path):
+    """A text file to write ``path`` through: a temporary file in the same folder, synced and
+    renamed onto ``path`` when the block ends, removed if it raises (no partial file ever)."""
     path = os.fspath(path)
     d = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
     try:
         with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
+            yield fh
             fh.flush()
             os.fsync(fh.fileno())
         umask = os.umask(0)
@@ -220,6 +228,12 @@ def atomic_write_text(path, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and a rename."""
+    with atomic_writer(path) as fh:
+        fh.write(text)
 
 
 class SurfaceHold:
