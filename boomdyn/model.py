@@ -144,107 +144,112 @@ def _validate_urdf_xml(text: str, source: str) -> None:
     if root.tag != "robot":
         raise ConfigError(source, "<xml>", "malformed URDF: root element is not <robot>")
     for joint in root.findall("joint"):
-        name = joint.get("name", "?")
-        _check_numbers(joint, f"joint[{name}]", source)  # origin, axis, limit: finite numbers
-        lim = joint.find("limit")
-        if lim is not None and joint.get("type") in ("revolute", "prismatic"):
-            if lim.get("lower") is None or lim.get("upper") is None:
-                raise ConfigError(source, f"joint[{name}].limit", "needs lower and upper")
-            lo, hi = float(lim.get("lower")), float(lim.get("upper"))
-            if lo >= hi:
-                raise ConfigError(
-                    source,
-                    f"joint[{name}].limit",
-                    f"lower {lo:g} must be below upper {hi:g} (wrong order)",
-                )
+        _check_joint(joint, source)
     for link in root.findall("link"):
-        name = link.get("name", "?")
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        m_el = inertial.find("mass")
-        i_el = inertial.find("inertia")
-        if m_el is None or i_el is None:
-            raise ConfigError(source, f"link[{name}].inertial", "needs <mass> and <inertia>")
-        try:
-            m = float(m_el.get("value"))
-            keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-            vals = {k: float(i_el.get(k, "nan")) for k in keys}
-        except (TypeError, ValueError):
-            raise ConfigError(
-                source, f"link[{name}].inertial", "mass or inertia is not a number"
-            ) from None
-        if not np.isfinite(m) or m < 0.0 or (m == 0.0 and name in BODIES):
-            raise ConfigError(
-                source,
-                f"link[{name}].mass",
-                f"must be a positive finite number, got {m_el.get('value')!r}",
-            )
-        if not all(np.isfinite(list(vals.values()))):
-            raise ConfigError(source, f"link[{name}].inertia", "all six entries must be finite")
-        if m == 0.0:  # an explicitly massless link (the gimbal links): no inertia either
-            if any(vals.values()):
-                raise ConfigError(
-                    source, f"link[{name}].inertia", "a massless link must have zero inertia"
-                )
-            continue
-        J = np.array(
-            [
-                [vals["ixx"], vals["ixy"], vals["ixz"]],
-                [vals["ixy"], vals["iyy"], vals["iyz"]],
-                [vals["ixz"], vals["iyz"], vals["izz"]],
-            ]
-        )
-        ev = np.linalg.eigvalsh(J)
-        if ev[0] <= 0.0:
-            raise ConfigError(
-                source,
-                f"link[{name}].inertia",
-                f"not positive definite (eigenvalues {ev.round(6).tolist()})",
-            )
-        a, b, c = ev
-        if a + b < c * (1 - 1e-9):
-            raise ConfigError(
-                source,
-                f"link[{name}].inertia",
-                "violates the triangle inequality of principal moments",
-            )
-    for el in root:  # joints were checked above, before their limits were read
+        _check_inertial(link, source)
+    for el in root:
         if el.tag in ("link", "material"):
             _check_numbers(el, f"{el.tag}[{el.get('name', '?')}]", source)
-    types = {j.get("name"): j.get("type") for j in root.findall("joint")}
-    for name in COORDINATES:
+
+
+def _check_joint(joint, source: str) -> None:
+    """One <joint>: finite numbers, ordered limits, the type its coordinate needs, and nothing
+    the model does not carry (mimic, damping, friction)."""
+    name = joint.get("name", "?")
+    _check_numbers(joint, f"joint[{name}]", source)  # origin, axis, limit: finite numbers
+    jtype = joint.get("type")
+    lim = joint.find("limit")
+    if lim is not None and jtype in ("revolute", "prismatic"):
+        if lim.get("lower") is None or lim.get("upper") is None:
+            raise ConfigError(source, f"joint[{name}].limit", "needs lower and upper")
+        lo, hi = float(lim.get("lower")), float(lim.get("upper"))
+        if lo >= hi:
+            raise ConfigError(
+                source,
+                f"joint[{name}].limit",
+                f"lower {lo:g} must be below upper {hi:g} (wrong order)",
+            )
+    if name in COORDINATES:
         want = "prismatic" if name == "l" else "revolute"
-        if name in types and types[name] != want:
+        if jtype != want:
             raise ConfigError(
                 source,
                 f"joint[{name}]",
-                f"type {types[name]!r}, must be {want!r} (it carries the coordinate {name})",
+                f"type {jtype!r}, must be {want!r} (it carries the coordinate {name})",
             )
-    for joint in root.findall("joint"):
-        name = joint.get("name", "?")
-        if joint.find("mimic") is not None:
+    if joint.find("mimic") is not None:
+        raise ConfigError(
+            source,
+            f"joint[{name}].mimic",
+            "mimic joints are not supported: each coordinate is free",
+        )
+    dyn = joint.find("dynamics")
+    for attr in ("damping", "friction") if dyn is not None else ():
+        raw = dyn.get(attr, "0")
+        try:
+            val = float(raw)
+        except ValueError:
+            val = math.nan
+        if val != 0.0:
             raise ConfigError(
                 source,
-                f"joint[{name}].mimic",
-                "mimic joints are not supported: each coordinate is free",
+                f"joint[{name}].dynamics.{attr}",
+                f"got {raw!r}; joint damping and friction are not part of the model (the "
+                "telescope friction of paper Eq. 14 is [friction] in the parameter file)",
             )
-        dyn = joint.find("dynamics")
-        if dyn is not None:
-            for attr in ("damping", "friction"):
-                raw = dyn.get(attr, "0")
-                try:
-                    val = float(raw)
-                except ValueError:
-                    val = math.nan
-                if val != 0.0:
-                    raise ConfigError(
-                        source,
-                        f"joint[{name}].dynamics.{attr}",
-                        f"got {raw!r}; joint damping and friction are not part of "
-                        "the model (the telescope friction of paper Eq. 14 is "
-                        "[friction] in the parameter file)",
-                    )
+
+
+def _check_inertial(link, source: str) -> None:
+    """One <link>'s <inertial>, if any: a finite mass (positive for the three bodies, zero only
+    with zero inertia) and a positive-definite inertia obeying the triangle inequality."""
+    name = link.get("name", "?")
+    inertial = link.find("inertial")
+    if inertial is None:
+        return
+    m_el, i_el = inertial.find("mass"), inertial.find("inertia")
+    if m_el is None or i_el is None:
+        raise ConfigError(source, f"link[{name}].inertial", "needs <mass> and <inertia>")
+    try:
+        m = float(m_el.get("value"))
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        vals = {k: float(i_el.get(k, "nan")) for k in keys}
+    except (TypeError, ValueError):
+        raise ConfigError(
+            source, f"link[{name}].inertial", "mass or inertia is not a number"
+        ) from None
+    if not np.isfinite(m) or m < 0.0 or (m == 0.0 and name in BODIES):
+        raise ConfigError(
+            source,
+            f"link[{name}].mass",
+            f"must be a positive finite number, got {m_el.get('value')!r}",
+        )
+    if not all(np.isfinite(list(vals.values()))):
+        raise ConfigError(source, f"link[{name}].inertia", "all six entries must be finite")
+    if m == 0.0:  # an explicitly massless link (the gimbal links): no inertia either
+        if any(vals.values()):
+            raise ConfigError(
+                source, f"link[{name}].inertia", "a massless link must have zero inertia"
+            )
+        return
+    J = np.array(
+        [
+            [vals["ixx"], vals["ixy"], vals["ixz"]],
+            [vals["ixy"], vals["iyy"], vals["iyz"]],
+            [vals["ixz"], vals["iyz"], vals["izz"]],
+        ]
+    )
+    ev = np.linalg.eigvalsh(J)
+    if ev[0] <= 0.0:
+        raise ConfigError(
+            source,
+            f"link[{name}].inertia",
+            f"not positive definite (eigenvalues {ev.round(6).tolist()})",
+        )
+    a, b, c = ev
+    if a + b < c * (1 - 1e-9):
+        raise ConfigError(
+            source, f"link[{name}].inertia", "violates the triangle inequality of principal moments"
+        )
 
 
 def _build_quietly(text: str):

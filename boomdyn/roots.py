@@ -24,13 +24,16 @@ import numpy as np
 EPS = float(np.finfo(float).eps)
 
 
-def brent(f, a: float, b: float, xtol: float = 2e-12, rtol: float = 4 * EPS, maxiter: int = 100):
+def brent(
+    f, a: float, b: float, args=(), xtol: float = 2e-12, rtol: float = 4 * EPS, maxiter: int = 100
+):
     """A root of the scalar ``f`` in the bracket [a, b] (Brent 1973, procedure ``zero``).
 
     Parameters
     ----------
-    f : callable float -> float, with f(a) and f(b) of opposite signs (or one of them zero)
+    f : callable ``f(x, *args) -> float``, with f(a) and f(b) of opposite signs (or one zero)
     a, b : bracket ends
+    args : extra arguments of ``f``
     xtol, rtol : the root is returned once the bracket is narrower than
         ``xtol + rtol * |x|`` (the stopping rule of scipy's ``brentq``)
     maxiter : at most this many evaluations after the two ends
@@ -43,7 +46,7 @@ def brent(f, a: float, b: float, xtol: float = 2e-12, rtol: float = 4 * EPS, max
     ------
     ValueError if f(a) and f(b) have the same sign; RuntimeError after ``maxiter`` evaluations.
     """
-    fa, fb = f(a), f(b)
+    fa, fb = f(a, *args), f(b, *args)
     if fa == 0.0:
         return a
     if fb == 0.0:
@@ -83,7 +86,7 @@ def brent(f, a: float, b: float, xtol: float = 2e-12, rtol: float = 4 * EPS, max
             d = e = m
         a, fa = b, fb
         b += d if abs(d) > tol else math.copysign(tol, m)
-        fb = f(b)
+        fb = f(b, *args)
     raise RuntimeError(f"brent: no convergence in {maxiter} evaluations (last iterate {b!r})")
 
 

@@ -39,7 +39,7 @@ from .kinematics import (
 )
 from .params import Envelope
 from .plant import Inputs, Plant
-from .roots import brent
+from .roots import EPS, brent
 
 EB_MODES = ("switching", "static", "moving")
 #: singularity guards: |theta_t| may not reach 89 deg (nozzle gimbal: the revolute chain's mass
@@ -371,14 +371,13 @@ def simulate(
         """Inputs at time t (one reused object: read it before the next call)."""
         if holds is None:
             return inputs
-        obj = held
         he, hr = holds  # SurfaceHold.value, inlined: this runs at every right-hand side
         de = he.d_k + he.r_k * (t - he.t_k)
         dr = hr.d_k + hr.r_k * (t - hr.t_k)
         le, lr = he.limit, hr.limit
-        obj.boom_elevator = le if de > le else (-le if de < -le else de)
-        obj.boom_rudder = lr if dr > lr else (-lr if dr < -lr else dr)
-        return obj
+        held.boom_elevator = le if de > le else (-le if de < -le else de)
+        held.boom_rudder = lr if dr > lr else (-lr if dr < -lr else dr)
+        return held
 
     def g_env(y):
         """Singularity guards (always; a hit is a failure), then the disconnect envelope."""
@@ -593,13 +592,7 @@ def simulate(
                     tr = (
                         ta
                         if ga <= 0
-                        else brent(
-                            lambda tt, kind=kind, i=i: g_of(tt, kind, i),
-                            ta,
-                            tb,
-                            xtol=1e-14,
-                            rtol=4 * np.finfo(float).eps,
-                        )
+                        else brent(g_of, ta, tb, args=(kind, i), xtol=1e-14, rtol=4 * EPS)
                     )
                     roots.append((tr, kind, i))
                 roots.sort()
@@ -637,15 +630,7 @@ def simulate(
     except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, FloatingPointError) as exc:
         status, message = "failed", f"numerical failure at t = {t:.9g} s: {exc}"
         events.append(Event(t, "failure", message))
-    return _assemble(
-        plant,
-        samples,
-        inputs,
-        events,
-        status,
-        message,
-        plant.calls - nfev0,
-    )
+    return _assemble(plant, samples, inputs, events, status, message, plant.calls - nfev0)
 
 
 _X_PROBE = np.linspace(0.0, 1.0, 17)[1:-1]  # interior probe points of a step, as fractions

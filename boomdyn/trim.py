@@ -169,9 +169,10 @@ def trim(
 
     sol = newton(residual, x0, xtol=1e-14)
     x = sol.x.copy()
-    # a symmetric request has a symmetric trim: the solver leaves its lateral unknowns (phi,
-    # psi_t, phi_t, boom rudder, receiver aileron and rudder) at ~1e-29, not 0; exact zeros keep
-    # symmetric runs exactly symmetric (roundoff would otherwise seed the lateral modes)
+    # a symmetric request has a symmetric trim: an iterative solver may leave its lateral
+    # unknowns (phi, psi_t, phi_t, boom rudder, receiver aileron and rudder) at roundoff (hybr
+    # left ~1e-29), not 0; exact zeros keep symmetric runs exactly symmetric (roundoff would
+    # otherwise seed the lateral modes)
     LAT = [0, 3, 5, 7, 9, 10]
     if rp.y == 0.0 and np.max(np.abs(x[LAT])) < 1e-12:
         x_sym = x.copy()
