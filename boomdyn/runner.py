@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -16,7 +15,7 @@ from .alas import load_alas
 from .disturbance import disturbed_state
 from .plant import Inputs
 from .scenario import Case, Scenario
-from .simulate import SimOptions, SimResult, atomic_write_text, simulate
+from .simulate import SimOptions, SimResult, atomic_write_text, atomic_writer, simulate
 from .system import System
 from .trim import TrimResult, trim
 
@@ -180,13 +179,29 @@ def column(r: SimResult, name: str) -> np.ndarray:
     raise KeyError(name)
 
 
-def plot_scenario(srun: ScenarioRun, path: Path) -> None:
-    """PNG of the scenario's plot columns against time, one line per case."""
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display), imported only when a plot is drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def save_png(fig, path: Path) -> None:
+    """Write ``fig`` to ``path`` atomically, without the (version-dependent) Software tag, so the
+    same figure gives the same bytes; the figure is closed."""
+    try:
+        with atomic_writer(path, binary=True) as fh:
+            fig.savefig(fh, format="png", dpi=90, metadata={"Software": None})
+    finally:
+        pyplot().close(fig)
+
+
+def plot_scenario(srun: ScenarioRun, path: Path) -> None:
+    """PNG of the scenario's plot columns against time, one line per case."""
+    plt = pyplot()
     cols = srun.scenario.plot
     n = len(cols)
     ncol = 2 if n > 1 else 1
@@ -211,10 +226,7 @@ def plot_scenario(srun: ScenarioRun, path: Path) -> None:
     axes[0][0].legend(fontsize=8)
     fig.suptitle(srun.scenario.title, fontsize=10)
     fig.tight_layout()
-    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
-    fig.savefig(tmp, dpi=90, metadata={"Software": None})
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_png(fig, path)
 
 
 def write_scenario(srun: ScenarioRun, out_dir: Path, plots: bool = True) -> None:

@@ -209,14 +209,15 @@ class SimResult:
 
 
 @contextlib.contextmanager
-def atomic_writer(path):
-    """A text file to write ``path`` through: a temporary file in the same folder, synced and
-    renamed onto ``path`` when the block ends, removed if it raises (no partial file ever)."""
+def atomic_writer(path, binary: bool = False):
+    """A file (text, or bytes if ``binary``) to write ``path`` through: a temporary file in the
+    same folder, synced and renamed onto ``path`` when the block ends, removed if it raises (no
+    partial file ever)."""
     path = os.fspath(path)
     d = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
     try:
-        with os.fdopen(fd, "w", newline="") as fh:
+        with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", newline="") as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())

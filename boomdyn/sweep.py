@@ -307,12 +307,9 @@ def plot_sweep(sweep: Sweep, rows: list, path: Path) -> bool:
         groups.setdefault(tuple(g[i] for i in others), []).append((g[ix], row))
     if len(groups) > MAX_PLOT_LINES:
         return False
-    import matplotlib
+    from .runner import pyplot, save_png
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 3, figsize=(13.0, 6.0), sharex=True)
+    fig, axes = pyplot().subplots(2, 3, figsize=(13.0, 6.0), sharex=True)
     for gk, (key, pts) in enumerate(groups.items()):
         label = ", ".join(f"{sweep.axes[i][0]} = {v}" for i, v in zip(others, key, strict=True))
         x = [p[0] for p in pts]
@@ -336,10 +333,7 @@ def plot_sweep(sweep: Sweep, rows: list, path: Path) -> bool:
         axes[0][0].legend(fontsize=7)
     fig.suptitle(f"{sweep.title} ({sweep.scenario.horizon:g} s per case)", fontsize=10)
     fig.tight_layout()
-    tmp = path.with_name(f".tmp-{path.name}")
-    fig.savefig(tmp, dpi=90, metadata={"Software": None})
-    plt.close(fig)
-    tmp.replace(path)
+    save_png(fig, path)
     return True
 
 

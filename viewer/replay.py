@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import tempfile
 import time
 
 import numpy as np
 
 from boomdyn import COORDINATES, CoupledModel
 from boomdyn.model import default_urdf_path
+from boomdyn.simulate import atomic_write_text
 
 from .scene import BoomScene
 from .server import OwnedViewer
@@ -89,14 +88,7 @@ def replay(csv_path, speed=1.0, html=None, hold=None, urdf=None, quiet=False) ->
         )
         if html:
             page = ov.vis.static_html()
-            d = os.path.dirname(os.path.abspath(html))
-            fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".html")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(page)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600: a page is for sharing
-            os.replace(tmp, html)
+            atomic_write_text(html, page)
             if not quiet:
                 print(f"wrote {html} ({len(page) / 1e3:.0f} kB, opens offline)")
             return 0
