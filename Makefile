@@ -3,6 +3,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEV_STAMP := $(VENV)/.installed-dev
+# the kernels compiled ahead of time for this source tree (boomdyn/study/aot.py), if no valid build
+# of it exists (~20 s; a failed build prints one line and numba's JIT is used)
+AOT_AUTO := $(BIN)/python -m boomdyn.study.aot --auto
 
 .PHONY: venv test test-slow demo bench aot lint format clean
 
@@ -19,26 +22,32 @@ $(DEV_STAMP): $(STAMP)
 	touch $(DEV_STAMP)
 
 venv: $(DEV_STAMP)
+	$(AOT_AUTO)
 
+# the suite with the AOT build in use, then the kernel tests again on numba's JIT (what a stale or
+# missing build, and any call the AOT argument check refuses, runs on)
 test: $(DEV_STAMP)
 	$(BIN)/ruff check .
+	$(AOT_AUTO)
 	$(BIN)/python -m pytest -q
+	BOOMDYN_NO_AOT=1 $(BIN)/python -m pytest -q $(JIT_TESTS)
 
 test-slow: $(DEV_STAMP)
+	$(AOT_AUTO)
 	$(BIN)/python -m pytest -q -m slow
 
 demo: $(STAMP)
+	$(AOT_AUTO)
 	$(BIN)/boomdyn study --out out/
 
-# the kernels compiled ahead of time for this source tree (boomdyn/study/aot.py): a process then
-# starts without numba (~0.55 s CPU less) when BOOMDYN_AOT=1 is set (opt-in: see jit.py); any
-# source edit makes the build stale until rerun
+# rebuild the AOT kernels unconditionally (fails if the build does not validate); a process then
+# starts without numba (~0.55 s CPU less); any source edit makes a build stale until rebuilt
 aot: $(STAMP)
 	$(BIN)/python -m boomdyn.study.aot
 
 bench: $(DEV_STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"
-	$(BIN)/python -m boomdyn.study.aot
+	$(AOT_AUTO)
 	for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
 lint: $(DEV_STAMP)

@@ -3,22 +3,22 @@
 The aerodynamic, dynamics and integrator kernels are written once, in plain scalar Python that
 numba compiles. Where they come from, in order:
 
-1. **an ahead-of-time (AOT) build** of exactly this source tree (``make aot``, i.e. ``python -m
-   boomdyn.study.aot``; numba's ``pycc`` turns the same kernels into an ordinary extension
-   module). Loading it costs ~1 ms and needs no numba at all; numba's JIT costs ~0.2 s of import
-   and ~0.35 s of first load from its cache (its type registries, which import scipy.linalg) in
-   every process, which was most of a short ``boomdyn run``. The build is used only when the
-   SHA-256 of every ``.py`` file of ``boomdyn`` and ``aero`` and the numba, numpy and Python
-   versions match the ones it was built and validated from (the build checks that a run gives the
-   same bytes as with the JIT); any edit falls back to 2. Each AOT function checks the dtype and
-   dimension of its array arguments at every call (an AOT function has one signature and, unlike
-   the JIT, does not check them itself) and hands any other call to the JIT;
-2. **numba's JIT** with its on-disk cache, as before (imported only when a kernel needs it when
-   an AOT build is in use);
+1. **an ahead-of-time (AOT) build** of exactly this source tree (``python -m boomdyn.study.aot``,
+   run by ``make venv``, ``make demo``, ``make test`` and ``make bench`` when missing, or ``make
+   aot``; numba's ``pycc`` turns the same kernels into an ordinary extension module). Loading it
+   costs ~1 ms and needs no numba at all; numba's JIT costs ~0.2 s of import and ~0.35 s of first
+   load from its cache (its type registries, which import scipy.linalg) in every process, which
+   was most of a short ``boomdyn run``. The build is used only when the SHA-256 of every ``.py``
+   file of ``boomdyn`` and ``aero`` and the numba, numpy and Python versions match the ones it was
+   built and validated from (:mod:`boomdyn.study.aot`); any edit falls back to 2. An AOT function
+   has one signature and, unlike the JIT, checks nothing itself (a float passed for an int64 is
+   truncated, a wrong dtype reads garbage, a wrong ndim crashes, a read-only array is written), so
+   each one is called through a check of the exact type of every argument (:func:`_checked`),
+   and any call whose types are not exactly the exported ones goes to the JIT;
+2. **numba's JIT** with its on-disk cache (imported only when a kernel first needs it);
 3. **plain Python** (``BOOMDYN_NO_NUMBA=1``, or numba not installed): same code, slower.
 
-1 is opt-in: ``BOOMDYN_AOT=1`` (``tests/test_aero.py::test_receiver_signs`` fails with it, a
-defect not yet found); ``BOOMDYN_NO_AOT=1`` skips 1 in any case (the build itself runs so).
+``BOOMDYN_NO_AOT=1`` skips 1 (the build's own workload runs so).
 """
 
 from __future__ import annotations
@@ -33,9 +33,7 @@ import types
 from pathlib import Path
 
 _NO_NUMBA = bool(os.environ.get("BOOMDYN_NO_NUMBA"))
-#: the AOT build is opt-in (``BOOMDYN_AOT=1``): one unit test (tests/test_aero.py receiver signs)
-#: still differs with it, so it is not the default until that is understood
-_NO_AOT = _NO_NUMBA or bool(os.environ.get("BOOMDYN_NO_AOT")) or not os.environ.get("BOOMDYN_AOT")
+_NO_AOT = _NO_NUMBA or bool(os.environ.get("BOOMDYN_NO_AOT"))
 
 #: every decorated kernel, key -> plain Python function (the build compiles these)
 KERNELS: dict = {}
@@ -88,26 +86,39 @@ def module_name(digest: str) -> str:
     return f"boomdyn_kernels_{digest}"
 
 
+def find_build(digest: str | None = None):
+    """(module name, path of the extension module, signature table) of the validated AOT build of
+    this source tree (or of ``digest``) in :func:`cache_dir`, or None. The table (JSON, written
+    last and atomically by the build) names the module file, which no build overwrites: two
+    concurrent builds leave one complete pair."""
+    name = module_name(digest or source_hash())
+    d = cache_dir()
+    try:
+        table = json.loads((d / f"{name}.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(table, dict) or not table.get("validated"):
+        return None
+    path = d / str(table.get("module_file", ""))
+    if path.parent != d or not path.is_file():
+        return None
+    return name, path, table
+
+
 def _load_aot():
     """(module, specs) of the AOT build of this source tree, or (None, {})."""
     if _NO_AOT:
         return None, {}
     try:
-        name = module_name(source_hash())
-        d = cache_dir()
-        spec_file = d / f"{name}.json"
-        if not spec_file.is_file():
+        found = find_build()
+        if found is None:
             return None, {}
-        specs = json.loads(spec_file.read_text())
-        suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
-        path = d / f"{name}{suffix}"
-        if not path.is_file() or not specs.get("validated"):
-            return None, {}
+        name, path, table = found
         loader = importlib.machinery.ExtensionFileLoader(name, str(path))
         spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
         mod = importlib.util.module_from_spec(spec)
         loader.exec_module(mod)
-        return mod, specs["kernels"]
+        return mod, table["kernels"]
     except Exception:  # an unreadable or foreign build: the JIT does the same work
         return None, {}
 
@@ -155,30 +166,78 @@ def jit_dispatcher(fn):
     return _DISPATCHERS[key]
 
 
+#: exported scalar type -> the Python types that numba's JIT types as exactly that
+_SCALARS = {"float64": ("float", "float64"), "int64": ("int", "int64"), "bool": ("bool", "bool_")}
+
+
+def _arg_check(i: int, item, env: dict) -> str | None:
+    """Python condition that argument ``a{i}`` is exactly of exported type ``item`` (numba's
+    ``typeof`` of it would be that type), binding its constants in ``env``; None if ``item`` is
+    not a type this check knows (the kernel then goes to the JIT).
+
+    ``item`` is ``["scalar", name]`` or ``["array", dtype, ndim, written]``: an ndarray (no
+    subclass, no list) of that dtype (any byte-order-equal descriptor) and ndim, in any memory
+    layout; if the kernel may write it (``written``, found by the build), also aligned and
+    writeable (a read-only array is a different numba type, which the JIT refuses to write)."""
+    import builtins
+
+    import numpy as np
+
+    a = f"a{i}"
+    if item[0] == "scalar" and item[1] in _SCALARS:
+        py, npt = _SCALARS[item[1]]
+        env[f"_t{i}"], env[f"_u{i}"] = getattr(builtins, py), getattr(np, npt)
+        return f"(type({a}) is _t{i} or type({a}) is _u{i})"
+    if item[0] == "array" and len(item) in (3, 4):
+        try:
+            env[f"_dt{i}"] = np.dtype(item[1])
+        except TypeError:
+            return None
+        cond = (
+            f"type({a}) is _nd and ({a}.dtype is _dt{i} or {a}.dtype == _dt{i})"
+            f" and {a}.ndim == {int(item[2])}"
+        )
+        written = item[3] if len(item) == 4 else True  # an old table: assume written
+        return cond + (f" and {a}.flags.behaved" if written else "")
+    return None
+
+
 def _checked(fn, aot_fn, spec):
-    """``aot_fn`` behind a check of each array argument's dtype and ndim (generated code: one
-    ``is`` and one ``==`` per array, ~40 ns each); any other call goes to the JIT."""
+    """``aot_fn`` behind a check that every argument is exactly of its exported type (generated
+    code, :func:`_arg_check`: ~15 ns a scalar, ~50 ns an array, ~40 ns more if the kernel writes
+    it); any other call goes to the JIT, which handles every type. None if the table holds a type
+    the check does not know."""
     import numpy as np
 
     args = ", ".join(f"a{i}" for i in range(len(spec)))
-    conds = [
-        f"a{i}.dtype is _dt{i} and a{i}.ndim == {s[2]}"
-        for i, s in enumerate(spec)
-        if s[0] == "array"
-    ]
-    env = {"_aot": aot_fn, "_jit": lambda: jit_dispatcher(fn)}
-    env.update({f"_dt{i}": np.dtype(s[1]) for i, s in enumerate(spec) if s[0] == "array"})
+    env = {"_aot": aot_fn, "_jit": lambda: jit_dispatcher(fn), "_nd": np.ndarray}
+    conds = [_arg_check(i, item, env) for i, item in enumerate(spec)]
+    if any(c is None for c in conds):
+        return None
+    code = fn.__code__
+    if (
+        code.co_argcount != len(spec)
+        or fn.__defaults__
+        or code.co_kwonlyargcount
+        or code.co_flags & 0xC
+    ):
+        return None  # defaults, keyword-only, *args, **kwargs: not the exported signature
+    call = f"return _aot({args})"
+    if any(item == ["scalar", "int64"] for item in spec):
+        # a Python int beyond int64 overflows the AOT function's conversion (the JIT: uint64)
+        call = f"try:\n            {call}\n        except OverflowError:\n            pass"
     src = f"def {fn.__name__}({args}):\n"
-    if conds:
-        src += f"    if {' and '.join(conds)}:\n        return _aot({args})\n"
-        src += f"    return _jit()({args})\n"
-    else:
-        src += f"    return _aot({args})\n"
+    src += f"    if {' and '.join(conds) or 'True'}:\n        {call}\n    return _jit()({args})\n"
     exec(src, env)  # noqa: S102 - generated from the build's own signature table
     w = env[fn.__name__]
     w.__doc__, w.__qualname__, w.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
     w.__boomdyn_kernel__ = fn
     return w
+
+
+#: set by the AOT build (boomdyn.study.aot) while its workload runs: called as ``hook(fn, args)``
+#: for every call of a kernel from Python instead of the dispatcher (which it then calls itself)
+CALL_HOOK = None
 
 
 def _lazy(fn):
@@ -188,6 +247,8 @@ def _lazy(fn):
     dispatcher, so later calls from that module go to numba directly."""
 
     def call(*args):
+        if CALL_HOOK is not None:  # the build records the calls from Python; no rebinding
+            return CALL_HOOK(fn, args)
         disp = jit_dispatcher(fn)
         mod = sys.modules.get(fn.__module__)
         if mod is not None and getattr(mod, fn.__name__, None) is call:
@@ -216,6 +277,9 @@ def njit(fn):
     key = kernel_key(fn)
     if mod is None:
         return _lazy(fn)
-    if key in specs:
-        return _checked(fn, getattr(mod, export_name(key)), specs[key])
+    aot_fn = getattr(mod, export_name(key), None)
+    if key in specs and aot_fn is not None:
+        w = _checked(fn, aot_fn, specs[key])
+        if w is not None:
+            return w
     return _lazy(fn)

@@ -1,32 +1,53 @@
-"""``python -m boomdyn.study.aot`` (``make aot``): the kernels compiled ahead of time.
+"""``python -m boomdyn.study.aot``: the kernels compiled ahead of time (AOT) for this source tree.
 
 Every ``boomdyn`` process used to spend ~0.55 s CPU importing numba and loading its cached
 kernels (numba's type registries import scipy.linalg) before the first step: more than a short
 scenario's whole simulation. This build compiles the same kernels with numba's ``pycc`` into one
-extension module that :mod:`boomdyn.base.jit` loads in ~1 ms without numba:
+extension module that :mod:`boomdyn.base.jit` loads in ~1 ms without numba. ``make venv``,
+``make demo``, ``make test`` and ``make bench`` run it with ``--auto`` (build only if no valid
+build of this source tree exists; a failed build prints one line and the JIT is used); ``make
+aot`` runs it unconditionally.
 
-1. the kernels are run by numba's JIT on a small workload (trim, one second of every case of
-   every built-in scenario, half a second in a steady wind, a forward-dynamics call with applied
-   wrenches); each kernel that was
-   called from Python with exactly one signature is exported with that signature (arrays of any
-   memory layout);
-2. the module is compiled into a temporary folder, then a fresh interpreter runs two validation
-   cases (fig5b down_0.5 and fig7 with_alas, 2 s each) with it: their CSVs must be the JIT's,
-   byte for byte, or nothing is installed;
-3. module and signature table go to :func:`boomdyn.base.jit.cache_dir`, named by
-   :func:`boomdyn.base.jit.source_hash`: an edit of any source file makes the build stale (the
-   JIT is used again) until this is rerun.
+1. **workload**: numba's JIT runs trim, one second of every case of every built-in scenario, half
+   a second in a steady wind and a forward-dynamics call with applied wrenches, while every call
+   of a kernel *from Python* is recorded (:data:`boomdyn.base.jit.CALL_HOOK`): the Python type of
+   each argument, and a sample of the calls (the 1st, 2nd, 4th, 8th, ... of each kernel: copies
+   of the arguments). Kernels called only from other kernels are compiled into their callers and
+   need no export;
+2. **export**: each kernel called from Python with exactly one signature made of float64, int64
+   and bool scalars and native numeric arrays is exported with that signature (arrays of any
+   memory layout). Literal types never enter (an earlier build exported ``receiver_kernel`` with
+   the signature numba had typed for a call from another kernel, ``k0`` the literal 12: compiled
+   for that constant, a call with ``k0 = 0`` wrote past its 6-vector; kernels called with two
+   signatures are not exported). For each array argument the source is read to find whether
+   the kernel may write it (:func:`written_params`, conservative); only those are checked for
+   being writeable at each call;
+3. **validation**: the module is compiled into a temporary folder, then a fresh interpreter
+   loads it and (a) calls every exported kernel, through the same argument check as in use, on
+   the sampled arguments: outputs and returned values must be the JIT's bit for bit, and no call
+   may be refused by the check; (b) runs two cases (fig5b down_0.5 and fig7 with_alas, 2 s each):
+   their CSVs must be the JIT's byte for byte. Otherwise nothing is installed;
+4. **install** into :func:`boomdyn.base.jit.cache_dir` under :func:`boomdyn.base.jit.source_hash`:
+   the module under a name no other build uses, then its signature table (JSON, naming the
+   module file) atomically by rename, so that concurrent builds and processes loading a build
+   see one complete pair. An edit of any source file makes the build stale (the JIT is used
+   again) until this is rerun.
 """
 
 from __future__ import annotations
 
+import ast
+import copy
 import hashlib
+import inspect
 import json
 import os
-import shutil
+import pickle
+import secrets
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -74,26 +95,295 @@ def _digest(texts: dict) -> str:
     return h.hexdigest()
 
 
-def _arg_spec(ty) -> list:
+# -- 1. the calls from Python -------------------------------------------------------------------
+
+
+def arg_spec(x):
+    """The exported type of one argument, as the signature table stores it (``("scalar",
+    name)`` or ``("array", dtype, ndim)``; the build adds whether the kernel writes an array), or
+    None for a type the AOT path does not take (the kernel is then not exported)."""
+    import numpy as np
+
+    t = type(x)
+    if t is float or t is np.float64:
+        return ("scalar", "float64")
+    if t is bool or t is np.bool_:
+        return ("scalar", "bool")
+    if t is int or t is np.int64:
+        return ("scalar", "int64") if -(2**63) <= x < 2**63 else None
+    if t is np.ndarray and x.dtype.isnative and x.dtype.kind in "biuf" and x.flags.aligned:
+        return ("array", str(x.dtype), x.ndim)
+    return None
+
+
+class Recorder:
+    """:data:`boomdyn.base.jit.CALL_HOOK` of the build: per kernel key, the set of argument
+    signatures it was called with from Python, its number of calls and copies of the arguments
+    of its 1st, 2nd, 4th, 8th, ... call (at most ``samples``)."""
+
+    def __init__(self, samples: int = 12):
+        self.samples = samples
+        self.sigs: dict = {}
+        self.calls: dict = {}
+        self.kept: dict = {}
+        self.fns: dict = {}
+
+    def __call__(self, fn, args):
+        from boomdyn.base import jit
+
+        key = jit.kernel_key(fn)
+        self.fns[key] = fn
+        self.sigs.setdefault(key, set()).add(tuple(arg_spec(a) for a in args))
+        n = self.calls[key] = self.calls.get(key, 0) + 1
+        kept = self.kept.setdefault(key, [])
+        if n & (n - 1) == 0 and len(kept) < self.samples:
+            kept.append(copy.deepcopy(args))
+        return jit.jit_dispatcher(fn)(*args)
+
+
+# -- 2. what a kernel may write ----------------------------------------------------------------
+
+#: array attributes that neither write nor return a view of the array
+_READ_ATTRS = frozenset({"shape", "size", "ndim", "dtype", "itemsize", "nbytes", "strides"})
+#: index expressions that select elements (never a slice, None, Ellipsis or a starred tuple)
+_INDEX_NODES = (ast.Name, ast.Constant, ast.BinOp, ast.UnaryOp, ast.Subscript)
+
+
+def _element_index(sub: ast.Subscript, ndim: int) -> bool:
+    """True if ``sub`` indexes an ``ndim``-array by one element per dimension (the result is a
+    scalar, or a copy for an integer-array index: never a view)."""
+    idx = sub.slice
+    elts = idx.elts if isinstance(idx, ast.Tuple) else [idx]
+    if len(elts) != ndim:
+        return False
+    for e in elts:
+        if not isinstance(e, _INDEX_NODES):
+            return False
+        if isinstance(e, ast.Constant) and not isinstance(e.value, int):
+            return False  # None (a new axis), Ellipsis
+    return True
+
+
+def _use_is_read(node: ast.Name, parent, ndim: int, fn, stack) -> bool:
+    """True if this use of an array parameter neither writes it nor lets it (or a view of it)
+    escape; any use not recognized as such counts as a write."""
+    if not isinstance(node.ctx, ast.Load):
+        return False  # rebound: the name may then alias anything
+    if isinstance(parent, ast.Attribute):
+        return parent.attr in _READ_ATTRS
+    if isinstance(parent, ast.Subscript) and parent.value is node:
+        return isinstance(parent.ctx, ast.Load) and _element_index(parent, ndim)
+    if isinstance(parent, ast.For) and parent.iter is node:
+        return ndim == 1  # iterating a vector yields scalars
+    if isinstance(parent, ast.Call) and any(a is node for a in parent.args):
+        if parent.keywords or any(isinstance(a, ast.Starred) for a in parent.args):
+            return False
+        if not isinstance(parent.func, ast.Name):
+            return False
+        if parent.func.id == "len" and fn.__globals__.get("len", len) is len:
+            return True
+        inner = getattr(fn.__globals__.get(parent.func.id), "__boomdyn_kernel__", None)
+        if inner is None:
+            return False  # numpy or other code: may write or keep it
+        pos = next(i for i, a in enumerate(parent.args) if a is node)
+        ndims = [ndim if i == pos else None for i in range(len(parent.args))]
+        return pos not in written_params(inner, ndims, stack)
+    return False
+
+
+def written_params(fn, ndims, _stack=()) -> set:
+    """Indices of the array parameters (``ndims[i]`` not None: its ndim) that kernel ``fn`` may
+    write, or pass on to code that may, read from its source; conservative: any use other than
+    reading an element, a size attribute, ``len``, iterating a vector or passing it to a kernel
+    that only reads it counts as a write (also a rebinding of the name, a nested function, a
+    ``slice`` object, a source that cannot be read)."""
+    arrays = {i for i, n in enumerate(ndims) if n is not None}
+    try:
+        fdef = ast.parse(textwrap.dedent(inspect.getsource(fn))).body[0]
+    except (OSError, TypeError, SyntaxError, IndexError):
+        return arrays
+    if fn in _stack or not isinstance(fdef, ast.FunctionDef):
+        return arrays
+    params = [a.arg for a in fdef.args.args]
+    nodes = [n for stmt in fdef.body for n in ast.walk(stmt)]
+    if len(params) != len(ndims) or any(
+        isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef))
+        or (isinstance(n, ast.Name) and n.id in ("slice", "globals", "locals", "exec", "eval"))
+        for n in nodes
+    ):
+        return arrays
+    parent = {c: p for p in nodes for c in ast.iter_child_nodes(p)}
+    written = set()
+    for i in arrays:
+        for n in nodes:
+            if isinstance(n, ast.Name) and n.id == params[i]:
+                if n not in parent or not _use_is_read(n, parent[n], ndims[i], fn, (*_stack, fn)):
+                    written.add(i)
+                    break
+    return written
+
+
+def _numba_type(item):
     from numba.core import types
 
-    if isinstance(ty, types.Array):
-        return ["array", str(ty.dtype), ty.ndim]
-    return ["scalar", str(ty)]
+    if item[0] == "scalar":
+        return {"float64": types.float64, "int64": types.int64, "bool": types.boolean}[item[1]]
+    import numpy as np
+    from numba.np.numpy_support import from_dtype
+
+    return types.Array(from_dtype(np.dtype(item[1])), item[2], "A")
 
 
-def _any_layout(sig):
-    from numba.core import types
+def _exports(rec: Recorder):
+    """(specs, signatures, skipped): the signature table entry and numba signature of each
+    kernel to export, and why the others are not."""
+    from boomdyn.base import jit
 
-    args = [
-        types.Array(a.dtype, a.ndim, "A") if isinstance(a, types.Array) else a for a in sig.args
-    ]
-    return sig.return_type(*args)
+    specs, sigs, skipped = {}, {}, []
+    for key in sorted(rec.sigs):
+        fn, found = rec.fns[key], rec.sigs[key]
+        (sig,) = found if len(found) == 1 else (None,)
+        module = sys.modules.get(fn.__module__)
+        if sig is None:
+            skipped.append(f"{key} ({len(found)} signatures)")
+        elif any(item is None for item in sig):
+            skipped.append(f"{key} (argument types)")
+        elif (
+            "." in fn.__qualname__
+            or getattr(getattr(module, fn.__name__, None), "__boomdyn_kernel__", None) is not fn
+        ):
+            skipped.append(f"{key} (not a module-level kernel)")
+        else:
+            argtypes = tuple(_numba_type(item) for item in sig)
+            disp = jit.jit_dispatcher(fn)
+            disp.compile(argtypes)
+            sigs[key] = disp.overloads[argtypes].signature.return_type(*argtypes)
+            ndims = [item[2] if item[0] == "array" else None for item in sig]
+            w = written_params(fn, ndims)
+            specs[key] = [
+                [*item, i in w] if item[0] == "array" else list(item) for i, item in enumerate(sig)
+            ]
+    return specs, sigs, skipped
+
+
+# -- 3. validation ------------------------------------------------------------------------------
+
+
+def _same(x, y) -> bool:
+    """Bit-for-bit equality of two kernel outputs (arrays, scalars, tuples, None)."""
+    import numpy as np
+
+    if isinstance(x, tuple) or isinstance(y, tuple):
+        return (
+            isinstance(x, tuple)
+            and isinstance(y, tuple)
+            and len(x) == len(y)
+            and all(map(_same, x, y))
+        )
+    if x is None or y is None:
+        return x is None and y is None
+    x, y = np.asarray(x), np.asarray(y)
+    return x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+
+
+def _refuse(*args):
+    raise TypeError("the argument check sent a recorded call to the JIT")
+
+
+def replay(path) -> list:
+    """Run each recorded call of ``path`` (pickle: key -> [(args, args after, returned)] of the
+    JIT) through the kernel as the AOT build serves it, with its fallback to the JIT disabled;
+    the keys whose outputs differ from the JIT's bit for bit, or whose call was refused."""
+    import importlib
+
+    bad = []
+    for key, calls in sorted(pickle.loads(Path(path).read_bytes()).items()):
+        module, name = key.split(":")
+        w = getattr(importlib.import_module(module), name)
+        g = getattr(w, "__globals__", {})
+        if "_aot" not in g:
+            bad.append(f"{key} (not served by the AOT build)")
+            continue
+        fallback, g["_jit"] = g["_jit"], lambda: _refuse
+        try:
+            for args, after, ret in calls:
+                a = copy.deepcopy(args)
+                if not (_same(w(*a), ret) and _same(a, after)):
+                    bad.append(f"{key} (differs from the JIT)")
+                    break
+        except TypeError as e:
+            bad.append(f"{key} ({e})")
+        finally:
+            g["_jit"] = fallback
+    return bad
+
+
+def validate(path) -> dict:
+    """In a fresh interpreter whose kernels come from the build under test: the replay of the
+    recorded calls, then the validation cases."""
+    from boomdyn.base import jit
+
+    out = dict(aot=jit.aot_in_use(), bad=replay(path))
+    out["numba_after_replay"] = "numba" in sys.modules
+    out["digest"] = _digest(_runs(2.0, VALIDATION))
+    out["numba"] = "numba" in sys.modules
+    out["jit_kernels"] = sorted(jit._DISPATCHERS)
+    return out
+
+
+def _references(rec: Recorder, keys) -> dict:
+    """key -> [(args, args after the JIT's call, returned value)] for the sampled calls."""
+    from boomdyn.base import jit
+
+    refs = {}
+    for key in keys:
+        disp, calls = jit.jit_dispatcher(rec.fns[key]), []
+        for args in rec.kept[key]:
+            a = copy.deepcopy(args)
+            calls.append((args, a, disp(*a)))
+        refs[key] = calls
+    return refs
+
+
+# -- 4. build and install -----------------------------------------------------------------------
+
+
+def _install(tmp: Path, name: str, table: dict) -> Path:
+    """Copy the validated module and its recorded calls (``tests/test_aot.py`` replays them) into
+    the cache folder under names of their own, then the table (naming them) by an atomic rename;
+    remove this tree's superseded files older than ten minutes (a concurrent build's fresh files
+    are never among them)."""
+    import importlib.machinery
+
+    from boomdyn.base import jit
+
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    dest = jit.cache_dir()
+    dest.mkdir(parents=True, exist_ok=True)
+    so = dest / f"{name}-{os.getpid()}-{secrets.token_hex(6)}{suffix}"
+    calls = so.with_name(so.name + ".calls.pkl")
+    for src, dst in ((tmp / f"{name}{suffix}", so), (tmp / "calls.pkl", calls)):
+        part = dest / f".tmp-{dst.name}"
+        part.write_bytes(src.read_bytes())
+        os.replace(part, dst)
+    table = dict(table, module_file=so.name, calls_file=calls.name)
+    part = dest / f".tmp-{os.getpid()}-{secrets.token_hex(6)}-{name}.json"
+    part.write_text(json.dumps(table, indent=1))
+    os.replace(part, dest / f"{name}.json")  # the table last: it makes the build usable
+    for old in dest.glob(f"{name}-*"):
+        try:
+            if old not in (so, calls) and time.time() - old.stat().st_mtime > 600:
+                old.unlink()
+        except OSError:
+            pass
+    return so
 
 
 def build(verbose: bool = True) -> Path | None:
     """Build, validate and install the AOT module of this source tree; returns its path, or None
     when validation failed (nothing installed)."""
+    import importlib.machinery
+
     from numba.pycc import CC
 
     from boomdyn.base import jit
@@ -101,67 +391,92 @@ def build(verbose: bool = True) -> Path | None:
     if jit.aot_in_use():
         raise RuntimeError("run the build with BOOMDYN_NO_AOT=1 (the JIT must do the workload)")
     t0 = time.perf_counter()
-    _runs(1.0)
-    reference = _digest(_runs(2.0, VALIDATION))
-    digest = jit.source_hash()
+    digest = jit.source_hash()  # before the workload imports the sources; checked again below
+    rec = jit.CALL_HOOK = Recorder()
+    try:
+        _runs(1.0)
+        reference = _digest(_runs(2.0, VALIDATION))
+    finally:
+        jit.CALL_HOOK = None
     name = jit.module_name(digest)
-    specs, skipped = {}, []
+    specs, sigs, skipped = _exports(rec)
     cc = CC(name)
-    for key, disp in sorted(jit._DISPATCHERS.items()):
-        sigs = disp.nopython_signatures
-        if len(sigs) != 1:
-            skipped.append(f"{key} ({len(sigs)} signatures)")
-            continue
-        cc.export(jit.export_name(key), _any_layout(sigs[0]))(disp.py_func)
-        specs[key] = [_arg_spec(a) for a in sigs[0].args]
+    for key, sig in sigs.items():
+        cc.export(jit.export_name(key), sig)(jit.jit_dispatcher(rec.fns[key]).py_func)
+    refs = _references(rec, sigs)
     with tempfile.TemporaryDirectory() as tmp:
         cc.output_dir = tmp
         cc.verbose = False
         cc.compile()
-        Path(tmp, f"{name}.json").write_text(
-            json.dumps(dict(validated=True, source_hash=digest, kernels=specs), indent=1)
-        )
+        table = dict(validated=True, source_hash=digest, kernels=specs)
+        suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+        Path(tmp, f"{name}.json").write_text(json.dumps(dict(table, module_file=name + suffix)))
+        Path(tmp, "calls.pkl").write_bytes(pickle.dumps(refs))
         env = {k: v for k, v in os.environ.items() if k != "BOOMDYN_NO_AOT"}
-        env["BOOMDYN_AOT_DIR"], env["BOOMDYN_AOT"] = tmp, "1"
+        env["BOOMDYN_AOT_DIR"] = tmp
         code = (
-            "import sys; from boomdyn.base import jit; from boomdyn.study import aot\n"
-            "print(jit.aot_in_use(), 'numba' in sys.modules,"
-            " aot._digest(aot._runs(2.0, aot.VALIDATION)))"
+            "import json, sys; from boomdyn.study import aot\n"
+            f"print(json.dumps(aot.validate({str(Path(tmp, 'calls.pkl'))!r})))"
         )
         p = subprocess.run(
             [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
         )
-        got = p.stdout.split()
-        ok = p.returncode == 0 and got[:1] == ["True"] and got[-1:] == [reference]
+        try:
+            got = json.loads(p.stdout.strip().splitlines()[-1])
+        except (ValueError, IndexError):
+            got = {}
+        ok = got.get("aot") is True and not got.get("bad") and got.get("digest") == reference
+        ok = ok and p.returncode == 0 and not got.get("numba_after_replay")
+        if jit.source_hash() != digest:  # edited during the build: what ran is not what hashes
+            ok, got = False, dict(bad=["the sources changed during the build"])
         if verbose:
             print(
-                f"aot: {len(specs)} kernels exported, not exported: {', '.join(skipped) or '-'}; "
-                f"validation run (AOT {got[:1]}, numba imported {got[1:2]}): "
-                f"{'same bytes as the JIT' if ok else 'FAILED ' + p.stderr[-500:]}",
+                f"aot: {len(specs)} kernels exported ({sum(map(len, refs.values()))} recorded "
+                f"calls replayed), not exported: {', '.join(skipped) or '-'}",
                 file=sys.stderr,
             )
         if not ok:
+            if verbose:
+                why = got.get("bad") or (p.stderr.strip().splitlines() or ["no output"])[-1]
+                print(f"aot: validation FAILED, nothing installed: {why}", file=sys.stderr)
             return None
-        dest = jit.cache_dir()
-        dest.mkdir(parents=True, exist_ok=True)
-        so = (
-            next(Path(tmp).glob(f"{name}*.so"))
-            if os.name != "nt"
-            else next(Path(tmp).glob(f"{name}*.pyd"))
-        )
-        for src in (so, Path(tmp, f"{name}.json")):  # the table last: it marks the build usable
-            part = dest / f".tmp-{os.getpid()}-{src.name}"
-            shutil.copy2(src, part)
-            os.replace(part, dest / src.name)  # atomic: a process loading it sees all or nothing
+        so = _install(Path(tmp), name, table)
     if verbose:
-        print(f"aot: {dest / so.name} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-    return dest / so.name
+        jit_used = ", ".join(got["jit_kernels"]) if got["numba"] else ""
+        print(
+            f"aot: validated (recorded calls and the validation cases bit for bit as with the "
+            f"JIT), installed {so} ({time.perf_counter() - t0:.0f} s)"
+            + (f"; the validation cases still used the JIT for {jit_used}" if jit_used else ""),
+            file=sys.stderr,
+        )
+    return so
 
 
-def main() -> int:
-    if not os.environ.get("BOOMDYN_NO_AOT"):  # the workload must run on the JIT
-        env = dict(os.environ, BOOMDYN_NO_AOT="1")
-        return subprocess.run([sys.executable, "-m", "boomdyn.study.aot"], env=env).returncode
+def main(argv=None) -> int:
+    """``python -m boomdyn.study.aot [--auto]``: build (exit 1 if validation fails); with
+    ``--auto``, only if no valid build of this source tree exists, and never fail: a failed
+    build prints one line and numba's JIT does the work."""
+    argv = sys.argv[1:] if argv is None else argv
+    auto = "--auto" in argv
+    if auto or not os.environ.get("BOOMDYN_NO_AOT"):
+        from boomdyn.base import jit
+
+        if os.environ.get("BOOMDYN_NO_NUMBA") or not jit.HAVE_NUMBA:
+            print("aot: no numba, nothing to build", file=sys.stderr)
+            return 0 if auto else 1
+        if auto and jit.find_build() is not None:
+            return 0
+        env = dict(os.environ, BOOMDYN_NO_AOT="1")  # the workload must run on the JIT
+        cmd = [sys.executable, "-m", "boomdyn.study.aot"]
+        if not auto:
+            return subprocess.run(cmd, env=env).returncode
+        p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        lines = p.stderr.strip().splitlines() or ["no output"]
+        if p.returncode == 0:
+            print(lines[-1], file=sys.stderr)
+            return 0
+        print(f"aot: no build ({lines[-1][:300]}); numba's JIT will be used", file=sys.stderr)
+        return 0
     return 0 if build() is not None else 1
 
 
