@@ -146,9 +146,24 @@ def mix_pycc(tmp_path_factory):
         sys.path.remove(str(d))
 
 
+@pytest.fixture(scope="module")
+def c_check(tmp_path_factory):
+    """The build's argument check in C (boomdyn.study.aot.CHECKER_C), compiled here."""
+    pytest.importorskip("numba")
+    path = aot.build_checker(tmp_path_factory.mktemp("check"))
+    if path is None:
+        pytest.skip("no C compiler: the kernels check their arguments in Python")
+    chk = jit._load_extension("_boomdyn_argcheck", path)
+    chk.setup(np.float64, np.int64, np.bool_)
+    return chk.ok
+
+
 @needs_numba
+@pytest.mark.parametrize("check", ["python", "c"])
 @pytest.mark.parametrize("what,args,exact", MIX_CALLS, ids=[c[0] for c in MIX_CALLS])
-def test_checked_wrapper_gives_the_jits_result_for_any_argument(mix_pycc, what, args, exact):
+def test_checked_wrapper_gives_the_jits_result_for_any_argument(
+    mix_pycc, request, check, what, args, exact
+):
     """The real pycc function behind the generated check, against numba's JIT, on exactly
     exported arguments and on hostile ones: the AOT function serves only the former (a float
     for its int64 is truncated, a read-only output written, a wrong dtype read as garbage),
@@ -160,9 +175,14 @@ def test_checked_wrapper_gives_the_jits_result_for_any_argument(mix_pycc, what, 
         served.append(True)
         return mix_pycc(*a)
 
-    w = jit._checked(_mix, aot_fn, MIX_SPEC)
+    ok = request.getfixturevalue("c_check") if check == "c" else None
+    w = jit._checked(_mix, aot_fn, MIX_SPEC, ok)
+    assert ("_ok" in w.__globals__) == (check == "c")  # which check was generated
     got = _outcome(w, args)
-    assert bool(served) == bool(exact), what  # beyond int64: served, overflows, then the JIT
+    # an int beyond int64: the C check refuses it, the Python one lets the AOT conversion raise
+    # OverflowError and then calls the JIT
+    beyond = what.startswith("int beyond")
+    assert bool(served) == (bool(exact) and not (beyond and check == "c")), what
     assert _same_outcome(got, _outcome(jit.jit_dispatcher(_mix), args)), (what, got)
 
 
@@ -227,7 +247,8 @@ def _recorded_calls():
 
 
 @needs_build
-def test_every_exported_kernel_refuses_other_types_and_takes_any_layout():
+@pytest.mark.parametrize("check", ["as in use", "python"])
+def test_every_exported_kernel_refuses_other_types_and_takes_any_layout(check):
     """For every kernel of the build in use, on the last recorded call of the build's workload:
     each scalar of another Python type and each array of another dtype or ndim, a list, or a
     read-only array where the kernel writes goes to the JIT; strided copies of every array, and
@@ -239,6 +260,8 @@ def test_every_exported_kernel_refuses_other_types_and_takes_any_layout():
         spec = table["kernels"][key]
         module, name = key.split(":")
         w = getattr(importlib.import_module(module), name)
+        if check == "python":  # the same AOT function behind the check in Python
+            w = jit._checked(w.__boomdyn_kernel__, w.__globals__["_aot"], spec)
         args, after, ret = recorded[-1]
         for i, item in enumerate(spec):
             for bad in _other_types(args[i], item):

@@ -105,25 +105,38 @@ def find_build(digest: str | None = None):
     return name, path, table
 
 
+def _load_extension(name: str, path) -> types.ModuleType:
+    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+    spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
+
+
 def _load_aot():
-    """(module, specs) of the AOT build of this source tree, or (None, {})."""
+    """(module, specs, C argument check or None) of the AOT build of this source tree, or
+    (None, {}, None)."""
     if _NO_AOT:
-        return None, {}
+        return None, {}, None
     try:
         found = find_build()
         if found is None:
-            return None, {}
+            return None, {}, None
         name, path, table = found
-        loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-        spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
-        mod = importlib.util.module_from_spec(spec)
-        loader.exec_module(mod)
-        return mod, table["kernels"]
+        mod = _load_extension(name, path)
+        ok = None
+        if table.get("checker_file"):
+            import numpy as np
+
+            chk = _load_extension("_boomdyn_argcheck", path.parent / table["checker_file"])
+            chk.setup(np.float64, np.int64, np.bool_)
+            ok = chk.ok
+        return mod, table["kernels"], ok
     except Exception:  # an unreadable or foreign build: the JIT does the same work
-        return None, {}
+        return None, {}, None
 
 
-_AOT: list = []  # [(module, specs)] once loaded
+_AOT: list = []  # [(module, specs, C check)] once loaded
 
 
 def _aot():
@@ -202,32 +215,58 @@ def _arg_check(i: int, item, env: dict) -> str | None:
     return None
 
 
-def _checked(fn, aot_fn, spec):
-    """``aot_fn`` behind a check that every argument is exactly of its exported type (generated
-    code, :func:`_arg_check`: ~15 ns a scalar, ~50 ns an array, ~40 ns more if the kernel writes
-    it); any other call goes to the JIT, which handles every type. None if the table holds a type
-    the check does not know."""
+def _spec_bytes(spec) -> bytes | None:
+    """``spec`` for the C check (``boomdyn.study.aot.CHECKER_C``): kind, numpy type number, ndim,
+    written, one byte each per argument; None if it holds a type the check does not know."""
     import numpy as np
 
+    out = bytearray()
+    for item in spec:
+        if item[0] == "scalar" and item[1] in _SCALARS:
+            out += bytes([ord({"float64": "f", "int64": "i", "bool": "b"}[item[1]]), 0, 0, 0])
+        elif item[0] == "array" and len(item) == 4:
+            try:
+                num = np.dtype(item[1]).num
+            except TypeError:
+                return None
+            if not (0 <= num < 256 and 0 <= item[2] < 256):
+                return None
+            out += bytes([ord("a"), num, item[2], bool(item[3])])
+        else:
+            return None
+    return bytes(out)
+
+
+def _checked(fn, aot_fn, spec, ok=None):
+    """``aot_fn`` behind a check that every argument is exactly of its exported type (generated
+    code; measured per call on the 16-array aerodynamics kernel: ~0.2 us with the C check
+    ``ok`` of the build, ~1.7 us with the Python conditions of :func:`_arg_check`, 2.1 us for
+    numba's own dispatch); any other call goes to the JIT, which handles every type. None if the
+    table holds a type the check does not know."""
+    import numpy as np
+
+    code = fn.__code__
+    if code.co_argcount != len(spec) or fn.__defaults__ or code.co_kwonlyargcount:
+        return None  # defaults or keyword-only arguments: not the exported signature
+    if code.co_flags & 0xC:
+        return None  # *args, **kwargs
     args = ", ".join(f"a{i}" for i in range(len(spec)))
     env = {"_aot": aot_fn, "_jit": lambda: jit_dispatcher(fn), "_nd": np.ndarray}
-    conds = [_arg_check(i, item, env) for i, item in enumerate(spec)]
-    if any(c is None for c in conds):
-        return None
-    code = fn.__code__
-    if (
-        code.co_argcount != len(spec)
-        or fn.__defaults__
-        or code.co_kwonlyargcount
-        or code.co_flags & 0xC
-    ):
-        return None  # defaults, keyword-only, *args, **kwargs: not the exported signature
     call = f"return _aot({args})"
-    if any(item == ["scalar", "int64"] for item in spec):
-        # a Python int beyond int64 overflows the AOT function's conversion (the JIT: uint64)
-        call = f"try:\n            {call}\n        except OverflowError:\n            pass"
+    env["_spec"] = _spec_bytes(spec) if ok is not None else None
+    if env["_spec"] is not None:
+        env["_ok"] = ok
+        cond = f"_ok(_spec, {args})"
+    else:
+        conds = [_arg_check(i, item, env) for i, item in enumerate(spec)]
+        if any(c is None for c in conds):
+            return None
+        cond = " and ".join(conds) or "True"
+        if any(item == ["scalar", "int64"] for item in spec):
+            # a Python int beyond int64 overflows the AOT function's conversion (the JIT: uint64)
+            call = f"try:\n            {call}\n        except OverflowError:\n            pass"
     src = f"def {fn.__name__}({args}):\n"
-    src += f"    if {' and '.join(conds) or 'True'}:\n        {call}\n    return _jit()({args})\n"
+    src += f"    if {cond}:\n        {call}\n    return _jit()({args})\n"
     exec(src, env)  # noqa: S102 - generated from the build's own signature table
     w = env[fn.__name__]
     w.__doc__, w.__qualname__, w.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
@@ -273,13 +312,13 @@ def njit(fn):
     KERNELS[kernel_key(fn)] = fn
     if not HAVE_NUMBA:
         return fn
-    mod, specs = _aot()
+    mod, specs, ok = _aot()
     key = kernel_key(fn)
     if mod is None:
         return _lazy(fn)
     aot_fn = getattr(mod, export_name(key), None)
     if key in specs and aot_fn is not None:
-        w = _checked(fn, aot_fn, specs[key])
+        w = _checked(fn, aot_fn, specs[key], ok)
         if w is not None:
             return w
     return _lazy(fn)

@@ -266,6 +266,104 @@ def _exports(rec: Recorder):
     return specs, sigs, skipped
 
 
+#: the argument check in C (``ok(spec, *args)``: True if every argument is exactly of its
+#: exported type; ``spec``: 4 bytes per argument, kind f/i/b/a, numpy type number, ndim, written):
+#: the same rules as :func:`boomdyn.base.jit._arg_check` at ~5 ns an argument instead of ~50-100
+CHECKER_C = r"""
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
+static PyObject *t_f64 = NULL, *t_i64 = NULL, *t_bool = NULL;
+
+static PyObject *setup(PyObject *self, PyObject *args) {
+    PyObject *f, *i, *b;
+    if (!PyArg_ParseTuple(args, "O!O!O!", &PyType_Type, &f, &PyType_Type, &i, &PyType_Type, &b))
+        return NULL;
+    Py_XSETREF(t_f64, Py_NewRef(f));
+    Py_XSETREF(t_i64, Py_NewRef(i));
+    Py_XSETREF(t_bool, Py_NewRef(b));
+    Py_RETURN_NONE;
+}
+
+static PyObject *ok(PyObject *self, PyObject *const *args, Py_ssize_t n) {
+    if (n < 1 || !PyBytes_CheckExact(args[0]) || !t_f64) {
+        PyErr_SetString(PyExc_TypeError, "ok(spec: bytes, *args) after setup()");
+        return NULL;
+    }
+    const unsigned char *s = (const unsigned char *)PyBytes_AS_STRING(args[0]);
+    if (PyBytes_GET_SIZE(args[0]) != 4 * (n - 1)) Py_RETURN_FALSE;
+    for (Py_ssize_t k = 1; k < n; k++, s += 4) {
+        PyObject *o = args[k];
+        PyTypeObject *t = Py_TYPE(o);
+        if (s[0] == 'f') {
+            if (t != &PyFloat_Type && t != (PyTypeObject *)t_f64) Py_RETURN_FALSE;
+        } else if (s[0] == 'i') {
+            if (t == &PyLong_Type) {
+                int overflow;
+                long long v = PyLong_AsLongLongAndOverflow(o, &overflow);
+                if (overflow || (v == -1 && PyErr_Occurred())) {
+                    PyErr_Clear();
+                    Py_RETURN_FALSE; /* beyond int64: the JIT types it uint64 */
+                }
+            } else if (t != (PyTypeObject *)t_i64) Py_RETURN_FALSE;
+        } else if (s[0] == 'b') {
+            if (t != &PyBool_Type && t != (PyTypeObject *)t_bool) Py_RETURN_FALSE;
+        } else if (s[0] == 'a') {
+            if (t != &PyArray_Type) Py_RETURN_FALSE; /* no subclass */
+            PyArrayObject *a = (PyArrayObject *)o;
+            PyArray_Descr *d = PyArray_DESCR(a);
+            if (d->type_num != s[1] || PyArray_NDIM(a) != s[2] || !PyArray_ISNBO(d->byteorder))
+                Py_RETURN_FALSE;
+            if (s[3] && !(PyArray_ISALIGNED(a) && PyArray_ISWRITEABLE(a))) Py_RETURN_FALSE;
+        } else Py_RETURN_FALSE;
+    }
+    Py_RETURN_TRUE;
+}
+
+static PyMethodDef methods[] = {
+    {"setup", setup, METH_VARARGS, "setup(np.float64, np.int64, np.bool_)"},
+    {"ok", (PyCFunction)(void (*)(void))ok, METH_FASTCALL, "ok(spec, *args) -> bool"},
+    {NULL, NULL, 0, NULL}};
+
+static struct PyModuleDef moddef = {PyModuleDef_HEAD_INIT, "_boomdyn_argcheck", NULL, -1, methods};
+
+PyMODINIT_FUNC PyInit__boomdyn_argcheck(void) {
+    import_array();
+    return PyModule_Create(&moddef);
+}
+"""
+
+
+def build_checker(out_dir) -> Path | None:
+    """Compile :data:`CHECKER_C` into ``out_dir`` (with the C toolchain pycc uses); its path, or
+    None if it cannot be built (the kernels then check their arguments in Python)."""
+    import importlib.machinery
+
+    try:
+        from numba.pycc.platform import Toolchain
+
+        tc = Toolchain()
+        src = Path(out_dir, "_boomdyn_argcheck.c")
+        src.write_text(CHECKER_C)
+        objs = tc.compile_objects(
+            [str(src)], str(out_dir), include_dirs=tc.get_python_include_dirs()
+        )
+        out = Path(out_dir, "_boomdyn_argcheck" + importlib.machinery.EXTENSION_SUFFIXES[0])
+        tc.link_shared(
+            str(out),
+            objs,
+            tc.get_python_libraries(),
+            tc.get_python_library_dirs(),
+            export_symbols=["PyInit__boomdyn_argcheck"],
+        )
+        return out
+    except Exception as e:  # noqa: BLE001 - no compiler or headers: the Python check remains
+        print(f"aot: no C argument check ({type(e).__name__}: {e})", file=sys.stderr)
+        return None
+
+
 # -- 3. validation ------------------------------------------------------------------------------
 
 
@@ -323,7 +421,7 @@ def validate(path) -> dict:
     recorded calls, then the validation cases."""
     from boomdyn.base import jit
 
-    out = dict(aot=jit.aot_in_use(), bad=replay(path))
+    out = dict(aot=jit.aot_in_use(), c_check=jit._aot()[2] is not None, bad=replay(path))
     out["numba_after_replay"] = "numba" in sys.modules
     out["digest"] = _digest(_runs(2.0, VALIDATION))
     out["numba"] = "numba" in sys.modules
@@ -349,10 +447,10 @@ def _references(rec: Recorder, keys) -> dict:
 
 
 def _install(tmp: Path, name: str, table: dict) -> Path:
-    """Copy the validated module and its recorded calls (``tests/test_aot.py`` replays them) into
-    the cache folder under names of their own, then the table (naming them) by an atomic rename;
-    remove this tree's superseded files older than ten minutes (a concurrent build's fresh files
-    are never among them)."""
+    """Copy the validated module, its C argument check (if built) and its recorded calls
+    (``tests/test_aot.py`` replays them) into the cache folder under names of their own, then the
+    table (naming them) by an atomic rename; remove this tree's superseded files older than ten
+    minutes (a concurrent build's fresh files are never among them)."""
     import importlib.machinery
 
     from boomdyn.base import jit
@@ -361,18 +459,25 @@ def _install(tmp: Path, name: str, table: dict) -> Path:
     dest = jit.cache_dir()
     dest.mkdir(parents=True, exist_ok=True)
     so = dest / f"{name}-{os.getpid()}-{secrets.token_hex(6)}{suffix}"
-    calls = so.with_name(so.name + ".calls.pkl")
-    for src, dst in ((tmp / f"{name}{suffix}", so), (tmp / "calls.pkl", calls)):
+    files = {"module_file": (tmp / f"{name}{suffix}", so)}
+    files["calls_file"] = (tmp / "calls.pkl", so.with_name(so.name + ".calls.pkl"))
+    if table.get("checker_file"):
+        files["checker_file"] = (
+            tmp / table["checker_file"],
+            so.with_name(so.name + ".check" + suffix),
+        )
+    for src, dst in files.values():
         part = dest / f".tmp-{dst.name}"
         part.write_bytes(src.read_bytes())
         os.replace(part, dst)
-    table = dict(table, module_file=so.name, calls_file=calls.name)
+    table = dict(table, **{k: dst.name for k, (_, dst) in files.items()})
     part = dest / f".tmp-{os.getpid()}-{secrets.token_hex(6)}-{name}.json"
     part.write_text(json.dumps(table, indent=1))
     os.replace(part, dest / f"{name}.json")  # the table last: it makes the build usable
+    keep = {dst for _, dst in files.values()}
     for old in dest.glob(f"{name}-*"):
         try:
-            if old not in (so, calls) and time.time() - old.stat().st_mtime > 600:
+            if old not in keep and time.time() - old.stat().st_mtime > 600:
                 old.unlink()
         except OSError:
             pass
@@ -409,6 +514,9 @@ def build(verbose: bool = True) -> Path | None:
         cc.verbose = False
         cc.compile()
         table = dict(validated=True, source_hash=digest, kernels=specs)
+        checker = build_checker(tmp)
+        if checker is not None:
+            table["checker_file"] = checker.name
         suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
         Path(tmp, f"{name}.json").write_text(json.dumps(dict(table, module_file=name + suffix)))
         Path(tmp, "calls.pkl").write_bytes(pickle.dumps(refs))
@@ -427,6 +535,7 @@ def build(verbose: bool = True) -> Path | None:
             got = {}
         ok = got.get("aot") is True and not got.get("bad") and got.get("digest") == reference
         ok = ok and p.returncode == 0 and not got.get("numba_after_replay")
+        ok = ok and got.get("c_check") == (checker is not None)
         if jit.source_hash() != digest:  # edited during the build: what ran is not what hashes
             ok, got = False, dict(bad=["the sources changed during the build"])
         if verbose:
@@ -445,7 +554,8 @@ def build(verbose: bool = True) -> Path | None:
         jit_used = ", ".join(got["jit_kernels"]) if got["numba"] else ""
         print(
             f"aot: validated (recorded calls and the validation cases bit for bit as with the "
-            f"JIT), installed {so} ({time.perf_counter() - t0:.0f} s)"
+            f"JIT), installed {so} ({time.perf_counter() - t0:.0f} s; argument check in "
+            f"{'C' if checker is not None else 'Python'})"
             + (f"; the validation cases still used the JIT for {jit_used}" if jit_used else ""),
             file=sys.stderr,
         )
