@@ -8,7 +8,8 @@
 4. a sweep case as a sweep worker runs it (``run_case`` and its summary row, in process), per
    case against its right-hand-side calls x ``pin.aba``, for 8 cases of bench_sweep's grid.
 
-Whether the kernels came from the ahead-of-time build (``make aot``) or numba's JIT is printed.
+Whether the kernels came from the ahead-of-time build (``python -m boomdyn.study.aot``, which
+``make bench`` runs first) or numba's JIT is printed.
 
 The commands run as subprocesses in interleaved rounds (every round runs each command once) and
 each figure is the best of the rounds, so that load from other jobs on the machine hits every
@@ -130,7 +131,6 @@ def scenario_totals(out: Path) -> tuple:
 
 
 def main():
-    os.environ.setdefault("BOOMDYN_AOT", "1")  # the AOT build is opt-in (boomdyn/base/jit.py)
     from boomdyn.base import jit
 
     heavy = help_imports()
