@@ -239,10 +239,11 @@ def _spec_bytes(spec) -> bytes | None:
 
 def _checked(fn, aot_fn, spec, ok=None):
     """``aot_fn`` behind a check that every argument is exactly of its exported type (generated
-    code; measured per call on the 16-array aerodynamics kernel: ~0.2 us with the C check
-    ``ok`` of the build, ~1.7 us with the Python conditions of :func:`_arg_check`, 2.1 us for
-    numba's own dispatch); any other call goes to the JIT, which handles every type. None if the
-    table holds a type the check does not know."""
+    code), with the C check ``ok`` of the build (``boomdyn.study.aot.CHECKER_C``) or else the
+    Python conditions of :func:`_arg_check`; any other call goes to the JIT, which handles every
+    type. Per call on the 16-array aerodynamics kernel: 1.4 us with the C check, 2.3 us with the
+    Python one, against 1.2 us for the bare AOT function and 1.55 us for numba's own dispatch.
+    None if the table holds a type the check does not know."""
     import numpy as np
 
     code = fn.__code__

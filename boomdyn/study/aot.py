@@ -21,7 +21,8 @@ aot`` runs it unconditionally.
    for that constant, a call with ``k0 = 0`` wrote past its 6-vector; kernels called with two
    signatures are not exported). For each array argument the source is read to find whether
    the kernel may write it (:func:`written_params`, conservative); only those are checked for
-   being writeable at each call;
+   being writeable at each call. The check itself is compiled in C with the build
+   (:data:`CHECKER_C`; where that fails, :mod:`boomdyn.base.jit` checks in Python);
 3. **validation**: the module is compiled into a temporary folder, then a fresh interpreter
    loads it and (a) calls every exported kernel, through the same argument check as in use, on
    the sampled arguments: outputs and returned values must be the JIT's bit for bit, and no call
