@@ -62,10 +62,13 @@ def new_figure(width_in: float, height_in: float):
 def save_figure(fig, path: Path, fmt: str = "png") -> None:
     """Write ``fig`` to ``path`` atomically in ``fmt`` (PLOT_FORMATS) at DPI, reproducibly."""
     import matplotlib
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
     if fmt not in PLOT_FORMATS:
         raise ValueError(f"plot format must be one of {', '.join(PLOT_FORMATS)}, got {fmt!r}")
     with matplotlib.rc_context({"svg.hashsalt": "boomdyn", "pdf.compression": 6}):
+        if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+            fig.set_layout_engine(None)  # left by tight_layout: savefig would draw it twice
         with atomic_writer(path, binary=True) as fh:
             fig.savefig(fh, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
 
@@ -104,12 +107,18 @@ def _event_points(r, y):
 
 
 def _draw_case(ax, r, y, style, color, kinds_seen):
+    """One case's curve and its event markers: one marker line per event kind."""
     ax.plot(r.t, y, style, lw=1.2, color=color)
+    points: dict = {}
     for kind, t, yv in _event_points(r, y):
+        points.setdefault(kind, ([], []))
+        points[kind][0].append(t)
+        points[kind][1].append(yv)
+    for kind, (ts, ys) in points.items():
         end = kind == "disconnect"
         ax.plot(
-            [t],
-            [yv],
+            ts,
+            ys,
             EVENT_MARKERS[kind][0],
             ms=8 if end else 5,
             mfc=color if end else "none",
@@ -119,7 +128,8 @@ def _draw_case(ax, r, y, style, color, kinds_seen):
         kinds_seen.add(kind)
 
 
-def _legend(fig, srun, kinds_seen, zero):
+def _legend_entries(srun, kinds_seen, zero):
+    """(handles, labels) of the scenario figure's legend: cases, event kinds drawn, zero panels."""
     from matplotlib.lines import Line2D
 
     styles = ["-", "--", ":", "-."]
@@ -138,9 +148,33 @@ def _legend(fig, srun, kinds_seen, zero):
     if zero:
         handles.append(Line2D([], [], ls="none"))
         labels.append("zero in every case, not drawn: " + ", ".join(axis_label(c) for c in zero))
-    leg = fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
-    for t in leg.get_texts():
-        t.set_parse_math(False)
+    return handles, labels
+
+
+def bottom_legend(fig, handles, labels, ncol: int, fontsize: float):
+    """A legend in plain text centred at the figure's bottom edge, in ``ncol`` columns or fewer
+    when that is wider than the figure; returns the Legend (None without entries)."""
+    from boomdyn.study.figlayout import PAD_IN
+
+    if not handles:
+        return None
+    width_in = fig.get_figwidth() - 2.0 * PAD_IN
+    for n in range(min(ncol, len(handles)), 0, -1):
+        leg = fig.legend(
+            handles, labels, loc="lower center", ncol=n, fontsize=fontsize, frameon=False
+        )
+        for t in leg.get_texts():
+            t.set_parse_math(False)
+        if n == 1 or legend_width_in(fig, leg) <= width_in:
+            break
+        leg.remove()
+    return leg
+
+
+def legend_width_in(fig, leg) -> float:
+    """Width [in] of a legend as it will be drawn."""
+    b = leg.get_window_extent(fig.canvas.get_renderer())
+    return b.width / fig.dpi
 
 
 def plot_scenario(srun, path: Path, fmt: str = "png") -> None:
@@ -148,10 +182,16 @@ def plot_scenario(srun, path: Path, fmt: str = "png") -> None:
     save_figure(scenario_figure(srun), path, fmt)
 
 
+#: height of one row of panels [in]
+PANEL_H_IN = 2.6
+
+
 def scenario_figure(srun):
     """The scenario's plot columns against time, one line per case; the EB switching events and
     disconnects marked on each curve and explained in the legend; a channel identically zero in
-    every case gets no panel (the legend says so). Returns the Figure."""
+    every case gets no panel (the legend says so). Margins from the texts' sizes
+    (:func:`boomdyn.study.figlayout.grid_layout`). Returns the Figure."""
+    from boomdyn.study.figlayout import grid_layout, legend_top_in
     from boomdyn.study.runner import column
 
     cols, zero = shown_columns(srun)
@@ -159,9 +199,7 @@ def scenario_figure(srun):
     n = len(cols)
     ncol = 2 if n > 1 else 1
     nrow = math.ceil(n / ncol)
-    n_leg = len(srun.runs) + len(EVENT_MARKERS) + bool(zero)
-    leg_h = 0.2 * math.ceil(n_leg / 3) + 0.1
-    fig = new_figure(6.0 * ncol, 2.6 * nrow + leg_h + 0.4)
+    fig = new_figure(6.0 * ncol, PANEL_H_IN * nrow + 1.0)
     axes = fig.subplots(nrow, ncol, squeeze=False, sharex=True)
     styles = ["-", "--", ":", "-."]
     kinds_seen: set = set()
@@ -179,8 +217,9 @@ def scenario_figure(srun):
         above.set_xlabel("t [s]")
     for ax in axes[-1][: n - (nrow - 1) * ncol]:
         ax.set_xlabel("t [s]")
-    _legend(fig, srun, kinds_seen, zero)
+    leg = bottom_legend(fig, *_legend_entries(srun, kinds_seen, zero), ncol=3, fontsize=8)
+    leg_top = legend_top_in(fig, leg)
+    fig.set_size_inches(6.0 * ncol, PANEL_H_IN * nrow + leg_top + 0.5)
     fig.suptitle(plain_title(srun.scenario.title), fontsize=10, parse_math=False)
-    H = fig.get_figheight()
-    fig.tight_layout(rect=(0.0, (leg_h + 0.1) / H, 1.0, 1.0))
+    grid_layout(fig, axes, bottom_in=leg_top)
     return fig

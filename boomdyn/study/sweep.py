@@ -516,6 +516,7 @@ def _sweep_groups(sweep: Sweep, rows: list, ix: int, others: list) -> dict:
 
 
 def _sweep_legend(fig, labels_lines, statuses):
+    """The sweep figure's legend (None without entries)."""
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], marker="o", ms=3, lw=1.0, color=c) for c, _ in labels_lines]
@@ -526,10 +527,9 @@ def _sweep_legend(fig, labels_lines, statuses):
     if "failed" in statuses:
         handles.append(Line2D([], [], ls="none", marker="x", ms=6, color="red"))
         labels.append("failed (numbers up to the failure)")
-    if handles:
-        leg = fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)
-        for t in leg.get_texts():
-            t.set_parse_math(False)
+    from boomdyn.study.plots import bottom_legend
+
+    return bottom_legend(fig, handles, labels, ncol=2, fontsize=7)
 
 
 def plot_sweep(sweep: Sweep, rows: list, path: Path, fmt: str = "png") -> bool:
@@ -549,6 +549,7 @@ def sweep_figure(sweep: Sweep, rows: list):
     marker, failed ones a red cross; each RMS is over its case's own run, from t = 0 to the
     horizon or to the disconnect (said in the figure). Returns None when the grid has no numeric
     axis or too many combinations to read."""
+    from boomdyn.study.figlayout import grid_layout, legend_top_in
     from boomdyn.study.plots import new_figure, plain_title
 
     numeric = [i for i, (a, _) in enumerate(sweep.axes) if a not in ("alas", "eb_mode")]
@@ -582,7 +583,7 @@ def sweep_figure(sweep: Sweep, rows: list):
                 ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel(sweep.axes[ix][0], parse_math=False)
-    _sweep_legend(fig, lines, {row["status"] for row in rows})
+    leg = _sweep_legend(fig, lines, {row["status"] for row in rows})
     H = sweep.scenario.horizon
     fig.suptitle(
         plain_title(
@@ -592,8 +593,7 @@ def sweep_figure(sweep: Sweep, rows: list):
         fontsize=10,
         parse_math=False,
     )
-    n_leg = len(lines) + 2
-    fig.tight_layout(rect=(0.0, (0.22 * math.ceil(n_leg / 2) + 0.1) / 7.0, 1.0, 1.0))
+    grid_layout(fig, axes, bottom_in=legend_top_in(fig, leg))
     return fig
 
 
