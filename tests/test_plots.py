@@ -165,6 +165,7 @@ def test_sweep_figure_marks_disconnects_and_rms_window():
     fig = sweep_figure(sw, rows)
     assert "t = 0 to 20 s (or to its disconnect)" in fig._suptitle.get_text()
     assert any("disconnect before the horizon" in t for t in _legend_texts(fig))
+    _assert_laid_out(fig)
 
 
 def test_report_title_is_plain_markdown():
@@ -172,3 +173,53 @@ def test_report_title_is_plain_markdown():
     from boomdyn.study.paper import plain_md
 
     assert plain_md(r"$x$ *a* _b_ <i> a|b \ ok") == r"\$x\$ \*a\* \_b\_ \<i\> a\|b \\ ok"
+
+
+def _overlap(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+def _assert_laid_out(fig):
+    """Drawn at the files' DPI: every panel's texts (tick labels, offset text, axis labels),
+    the legend and the title inside the figure and clear of each other."""
+    from boomdyn.study.plots import DPI
+
+    fig.set_dpi(DPI)
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    named = [(f"panel {ax.get_ylabel()}", ax.get_tightbbox(r)) for ax in _drawn(fig)]
+    named += [("legend", leg.get_window_extent(r)) for leg in fig.legends]
+    if fig._suptitle is not None:
+        named.append(("title", fig._suptitle.get_window_extent(r)))
+    W, H = fig.bbox.width, fig.bbox.height
+    for name, b in named:
+        assert b.x0 >= 0 and b.y0 >= 0 and b.x1 <= W and b.y1 <= H, (name, b, W, H)
+    for i, (n1, b1) in enumerate(named):
+        for n2, b2 in named[i + 1 :]:
+            assert not _overlap(b1, b2), (n1, b1, n2, b2)
+
+
+@pytest.mark.parametrize(
+    "plot,ncases,title",
+    [
+        (("fx_N", "fy_N", "fz_N", "phi_deg"), 3, "fig5a-like"),
+        (("fx_N", "fz_N", "l_m"), 12, "odd panel count and twelve cases " * 6),  # 2-line title
+        (("fz_N",), 5, "one panel, 6 in wide: the legend takes fewer columns"),
+        (("theta_deg", "fx_N"), 2, "theta varies by ~1e-4 deg: offset text above the axis"),
+    ],
+)
+def test_layout_texts_clear(system_trim, plot, ncases, title):
+    """The computed margins (figlayout.grid_layout, no tight_layout) leave no text clipped or
+    overlapping, for long titles, many cases, an empty grid cell and offset texts."""
+    s, tr = system_trim
+    if "offset" in title:
+        cases = [dict(name=f"c{k}", displacement_m=[0.0, 0.0, 1e-6 * (k + 1)]) for k in range(2)]
+    else:
+        cases = [
+            dict(name=f"case_{k}", displacement_m=[0.0, 0.02 * (k + 1), 0.3]) for k in range(ncases)
+        ]
+    srun = run_scenario(s, _scenario(title=title, plot=plot, horizon=0.5, cases=cases), tr)
+    fig = scenario_figure(srun)
+    _assert_laid_out(fig)
+    if "offset" in title:
+        assert any(ax.yaxis.get_offset_text().get_text() for ax in _drawn(fig))
