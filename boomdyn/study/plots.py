@@ -61,16 +61,26 @@ def new_figure(width_in: float, height_in: float):
 
 def save_figure(fig, path: Path, fmt: str = "png") -> None:
     """Write ``fig`` to ``path`` atomically in ``fmt`` (PLOT_FORMATS) at DPI, reproducibly."""
+    data = figure_bytes(fig, fmt)
+    with atomic_writer(path, binary=True) as fh:
+        fh.write(data)
+
+
+def figure_bytes(fig, fmt: str = "png") -> bytes:
+    """The file of ``fig`` in ``fmt`` (PLOT_FORMATS) at DPI: the same bytes on every run."""
+    import io
+
     import matplotlib
     from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
     if fmt not in PLOT_FORMATS:
         raise ValueError(f"plot format must be one of {', '.join(PLOT_FORMATS)}, got {fmt!r}")
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        fig.set_layout_engine(None)  # left by tight_layout: savefig would draw it twice
+    buf = io.BytesIO()
     with matplotlib.rc_context({"svg.hashsalt": "boomdyn", "pdf.compression": 6}):
-        if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
-            fig.set_layout_engine(None)  # left by tight_layout: savefig would draw it twice
-        with atomic_writer(path, binary=True) as fh:
-            fig.savefig(fh, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
+        fig.savefig(buf, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
+    return buf.getvalue()
 
 
 def axis_label(column: str) -> str:
