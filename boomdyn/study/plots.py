@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import textwrap
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -96,34 +97,60 @@ def plain_title(text: str, width: int = 110) -> str:
     return "\n".join(textwrap.wrap(" ".join(str(text).split()), width)) or " "
 
 
-def shown_columns(srun) -> tuple:
-    """(columns to draw, columns left out because they are identically zero in every case)."""
+@dataclass(frozen=True)
+class CaseCurves:
+    """What the scenario figure shows of one case: its samples and marked events."""
+
+    name: str
+    t: np.ndarray  #: sample times [s]
+    columns: dict  #: plot column -> samples in the CSV's units
+    events: tuple  #: (kind, t [s]) of the events in EVENT_MARKERS, in time order
+
+
+@dataclass(frozen=True)
+class FigureData:
+    """Everything :func:`draw_scenario` needs: plain text and numpy arrays (picklable without
+    the simulator, for :mod:`boomdyn.study.plotworker`)."""
+
+    title: str
+    plot: tuple  #: the scenario's plot columns
+    cases: tuple  #: CaseCurves, one per case, in the scenario's order
+
+
+def figure_data(srun) -> FigureData:
+    """The :class:`FigureData` of a :class:`~boomdyn.study.runner.ScenarioRun`."""
     from boomdyn.study.runner import column
 
+    plot = tuple(srun.scenario.plot)
+    cases = tuple(
+        CaseCurves(
+            name=run.case.name,
+            t=run.result.t,
+            columns={c: column(run.result, c) for c in plot},
+            events=tuple((e.kind, e.t) for e in run.result.events if e.kind in EVENT_MARKERS),
+        )
+        for run in srun.runs
+    )
+    return FigureData(title=srun.scenario.title, plot=plot, cases=cases)
+
+
+def shown_columns(data: FigureData) -> tuple:
+    """(columns to draw, columns left out because they are identically zero in every case)."""
     shown, zero = [], []
-    for c in srun.scenario.plot:
-        peak = max(float(np.nanmax(np.abs(column(run.result, c)))) for run in srun.runs)
+    for c in data.plot:
+        peak = max(float(np.nanmax(np.abs(case.columns[c]))) for case in data.cases)
         (zero if peak <= ZERO_TOL else shown).append(c)
     return tuple(shown), tuple(zero)
 
 
-def _event_points(r, y):
-    """(kind, t, y(t)) of the EB switching events and the disconnect of a result."""
-    out = []
-    for e in r.events:
-        if e.kind in EVENT_MARKERS:
-            out.append((e.kind, e.t, float(np.interp(e.t, r.t, y))))
-    return out
-
-
-def _draw_case(ax, r, y, style, color, kinds_seen):
+def _draw_case(ax, case: CaseCurves, y, style, color, kinds_seen):
     """One case's curve and its event markers: one marker line per event kind."""
-    ax.plot(r.t, y, style, lw=1.2, color=color)
+    ax.plot(case.t, y, style, lw=1.2, color=color)
     points: dict = {}
-    for kind, t, yv in _event_points(r, y):
+    for kind, t in case.events:
         points.setdefault(kind, ([], []))
         points[kind][0].append(t)
-        points[kind][1].append(yv)
+        points[kind][1].append(float(np.interp(t, case.t, y)))
     for kind, (ts, ys) in points.items():
         end = kind == "disconnect"
         ax.plot(
@@ -138,15 +165,15 @@ def _draw_case(ax, r, y, style, color, kinds_seen):
         kinds_seen.add(kind)
 
 
-def _legend_entries(srun, kinds_seen, zero):
+def _legend_entries(data: FigureData, kinds_seen, zero):
     """(handles, labels) of the scenario figure's legend: cases, event kinds drawn, zero panels."""
     from matplotlib.lines import Line2D
 
     styles = ["-", "--", ":", "-."]
     handles = [
-        Line2D([], [], ls=styles[k % 4], color=f"C{k % 10}", lw=1.2) for k in range(len(srun.runs))
+        Line2D([], [], ls=styles[k % 4], color=f"C{k % 10}", lw=1.2) for k in range(len(data.cases))
     ]
-    labels = [run.case.name for run in srun.runs]
+    labels = [case.name for case in data.cases]
     for kind in EVENT_MARKERS:
         if kind in kinds_seen:
             m, text = EVENT_MARKERS[kind]
@@ -192,20 +219,24 @@ def plot_scenario(srun, path: Path, fmt: str = "png") -> None:
     save_figure(scenario_figure(srun), path, fmt)
 
 
+def scenario_figure(srun):
+    """:func:`draw_scenario` of a :class:`~boomdyn.study.runner.ScenarioRun`."""
+    return draw_scenario(figure_data(srun))
+
+
 #: height of one row of panels [in]
 PANEL_H_IN = 2.6
 
 
-def scenario_figure(srun):
+def draw_scenario(data: FigureData):
     """The scenario's plot columns against time, one line per case; the EB switching events and
     disconnects marked on each curve and explained in the legend; a channel identically zero in
     every case gets no panel (the legend says so). Margins from the texts' sizes
     (:func:`boomdyn.study.figlayout.grid_layout`). Returns the Figure."""
     from boomdyn.study.figlayout import grid_layout, legend_top_in
-    from boomdyn.study.runner import column
 
-    cols, zero = shown_columns(srun)
-    cols = cols or srun.scenario.plot[:1]  # all zero: still one panel, to show it
+    cols, zero = shown_columns(data)
+    cols = cols or data.plot[:1]  # all zero: still one panel, to show it
     n = len(cols)
     ncol = 2 if n > 1 else 1
     nrow = math.ceil(n / ncol)
@@ -215,9 +246,8 @@ def scenario_figure(srun):
     kinds_seen: set = set()
     for i, c in enumerate(cols):
         ax = axes[i // ncol][i % ncol]
-        for k, run in enumerate(srun.runs):
-            r = run.result
-            _draw_case(ax, r, column(r, c), styles[k % 4], f"C{k % 10}", kinds_seen)
+        for k, case in enumerate(data.cases):
+            _draw_case(ax, case, case.columns[c], styles[k % 4], f"C{k % 10}", kinds_seen)
         ax.set_ylabel(axis_label(c), parse_math=False)
         ax.grid(alpha=0.3)
     for j in range(n, nrow * ncol):
@@ -227,9 +257,9 @@ def scenario_figure(srun):
         above.set_xlabel("t [s]")
     for ax in axes[-1][: n - (nrow - 1) * ncol]:
         ax.set_xlabel("t [s]")
-    leg = bottom_legend(fig, *_legend_entries(srun, kinds_seen, zero), ncol=3, fontsize=8)
+    leg = bottom_legend(fig, *_legend_entries(data, kinds_seen, zero), ncol=3, fontsize=8)
     leg_top = legend_top_in(fig, leg)
     fig.set_size_inches(6.0 * ncol, PANEL_H_IN * nrow + leg_top + 0.5)
-    fig.suptitle(plain_title(srun.scenario.title), fontsize=10, parse_math=False)
+    fig.suptitle(plain_title(data.title), fontsize=10, parse_math=False)
     grid_layout(fig, axes, bottom_in=leg_top)
     return fig
