@@ -2,9 +2,8 @@
 
 Importing matplotlib (~0.3 s CPU) and drawing the figure cost more than a short run's
 simulation. :class:`FigureWorker` starts ``python -m boomdyn.study.plotworker`` when the run
-begins; the child imports matplotlib (and warms its font and tick machinery on a small figure)
-on the other core while the parent builds the system and simulates. At the end the parent sends
-the figure's data (:class:`boomdyn.study.plots.FigureData`: text and arrays, no simulator
+begins; the child imports matplotlib on the other core while the parent builds the system and
+simulates. At the end the parent sends the figure's data (:class:`boomdyn.study.plots.FigureData`: text and arrays, no simulator
 objects, so the child never imports Pinocchio) through the child's stdin and reads the figure's
 bytes (:func:`boomdyn.study.plots.figure_bytes`, the same bytes as drawn in process) from its
 stdout; the parent writes the file itself (``atomic_writer``, claimed in the folder's manifest),
@@ -17,7 +16,6 @@ from __future__ import annotations
 
 import os
 import pickle
-import select
 import signal
 import subprocess
 import sys
@@ -116,29 +114,15 @@ def write_figure(worker, srun, path, fmt: str) -> str:
     return drew
 
 
-def _warm_up() -> None:
-    """Draw a small figure like the real one (fonts loaded, tick and legend code run once)."""
-    from boomdyn.study.plots import figure_bytes, new_figure
-
-    fig = new_figure(3.0, 2.0)
-    ax = fig.subplots(1, 1)
-    ax.plot([0.0, 1.0], [0.0, 1.0], "-", [0.5], [0.5], "v", mfc="none")
-    ax.set_ylabel("fx [N]")
-    ax.grid(alpha=0.3)
-    fig.legend(["a"], loc="lower center", fontsize=8, frameon=False)
-    fig.suptitle("t", fontsize=10)
-    figure_bytes(fig, "png")
-
-
 def main() -> int:
-    """The child: import, warm up unless the data is already waiting, draw, answer."""
+    """The child: import matplotlib, wait for the data, draw, answer."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    import matplotlib.backends.backend_agg  # noqa: F401  (the import this child is for)
+    import matplotlib.backends.backend_agg  # noqa: F401  (the imports this child is for)
+    import matplotlib.figure  # noqa: F401
 
+    from boomdyn.study import figlayout  # noqa: F401
     from boomdyn.study.plots import draw_scenario, figure_bytes
 
-    if not select.select([sys.stdin.buffer], [], [], 0.0)[0]:
-        _warm_up()
     message = sys.stdin.buffer.read()
     if not message:
         return 1  # the parent left without asking
