@@ -3,13 +3,14 @@
 Importing matplotlib (~0.3 s CPU) and drawing the figure cost more than a short run's
 simulation. :class:`FigureWorker` starts ``python -m boomdyn.study.plotworker`` when the run
 begins; the child imports matplotlib on the other core while the parent builds the system and
-simulates. At the end the parent sends the figure's data (:class:`boomdyn.study.plots.FigureData`: text and arrays, no simulator
-objects, so the child never imports Pinocchio) through the child's stdin and reads the figure's
-bytes (:func:`boomdyn.study.plots.figure_bytes`, the same bytes as drawn in process) from its
-stdout; the parent writes the file itself (``atomic_writer``, claimed in the folder's manifest),
-so the child never touches the output folder. If the child cannot start, dies, hangs or answers
-anything but a figure, the parent draws the figure itself, as without a worker: the run's
-files are the same either way. The child ignores Ctrl-C (the parent, interrupted, kills it).
+simulates. At the end the parent sends the figure's data (:class:`boomdyn.study.plots.FigureData`:
+text and arrays, no simulator objects, so the child never imports Pinocchio) through the child's
+stdin and reads the figure's bytes (:func:`boomdyn.study.plots.figure_bytes`, the same bytes as
+drawn in process) from its stdout; the parent writes the file itself (``atomic_writer``, claimed
+in the folder's manifest), so the child never touches the output folder. If the child cannot
+start, dies, hangs or answers anything but a figure, the parent draws the figure itself, as
+without a worker: the run's files are the same either way. The child ignores Ctrl-C (the
+parent, interrupted, kills it).
 """
 
 from __future__ import annotations
