@@ -71,21 +71,10 @@ def _build(args, backend="pinocchio"):
 
 
 def cmd_run(args) -> int:
-    with contextlib.ExitStack() as stack:
-        worker = None
-        if not args.no_plots:
-            from boomdyn.study.plotworker import FigureWorker, worth_a_worker
-
-            if worth_a_worker():  # first: it imports matplotlib while the rest loads and runs
-                worker = stack.enter_context(FigureWorker())
-        scen = load_scenario(args.scenario)  # validated before anything is built or written
-        out = Path(args.out) if args.out else child_path(Path("out"), scen.name)
-        check_writable_dir(out, "--out")
-        check_free_space(out, csv_bytes(scen), "--out", f"the CSVs of {scen.name}")
-        return _run_command(args, scen, out, worker)
-
-
-def _run_command(args, scen, out, worker) -> int:
+    scen = load_scenario(args.scenario)  # validated before anything is built or written
+    out = Path(args.out) if args.out else child_path(Path("out"), scen.name)
+    check_writable_dir(out, "--out")
+    check_free_space(out, csv_bytes(scen), "--out", f"the CSVs of {scen.name}")
     system = _build(args, args.backend)
     alas = None
     if args.alas:
@@ -108,7 +97,7 @@ def _run_command(args, scen, out, worker) -> int:
     with OutputFolder(out, "boomdyn run", scen.name) as folder:
         print(f"boomdyn run {scen.name}: {len(scen.cases)} cases -> {out}/", file=sys.stderr)
         _say_removed(folder)
-        srun = _run_into(out, system, scen, tr, alas, live, args.no_plots, args.format, worker)
+        srun = _run_into(out, system, scen, tr, alas, live, args.no_plots, args.format)
     failed = [r.case.name for r in srun.runs if r.result.status == "failed"]
     return 1 if failed else 0
 
@@ -122,9 +111,8 @@ def _say_removed(folder) -> None:
         )
 
 
-def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, worker=None):
-    """Run the scenario's cases, each case's files on disk as soon as it ends; the figure last,
-    by ``worker`` (:mod:`boomdyn.study.plotworker`) if there is one."""
+def _run_into(out, system, scen, tr, alas, live, no_plots, fmt):
+    """Run the scenario's cases, each case's files on disk as soon as it ends."""
     from boomdyn.study.runner import (
         ScenarioRun,
         print_progress,
@@ -145,11 +133,7 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, worker=None):
         srun = run_scenario(
             system, scen, tr, progress=progress, alas=alas, live=live.callback if live else None
         )
-        write_scenario(srun, out, plots=not no_plots and worker is None, fmt=fmt, csvs=False)
-        if worker is not None and not no_plots:
-            from boomdyn.study.plotworker import write_figure
-
-            write_figure(worker, srun, child_path(out, scen.name, f".{fmt}"), fmt)
+        write_scenario(srun, out, plots=not no_plots, fmt=fmt, csvs=False)
         if live is not None and sys.stdin.isatty():
             print("run finished; the viewer stays open: Ctrl-C to close it", file=sys.stderr)
             try:
