@@ -178,7 +178,24 @@ def _checked(fn, aot_fn, spec):
     w = env[fn.__name__]
     w.__doc__, w.__qualname__, w.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
     w.__boomdyn_kernel__ = fn
+    w.__boomdyn_aot__ = aot_fn
     return w
+
+
+def direct(kernel):
+    """The callable behind ``kernel`` (a function made by :func:`njit`) without the per-call
+    argument check of the AOT build: the AOT function itself, else numba's dispatcher (which
+    dispatches on the types itself), else the plain function.
+
+    Only for a caller that passes the types the kernel is always called with from that call
+    site (its own float64 buffers, checked once), on a hot path where the check of every array
+    (~60 ns each) is a real share; a wrong dtype or dimension reads garbage from an AOT function.
+    """
+    aot_fn = getattr(kernel, "__boomdyn_aot__", None)
+    if aot_fn is not None:
+        return aot_fn
+    fn = getattr(kernel, "__boomdyn_kernel__", kernel)
+    return jit_dispatcher(fn) if HAVE_NUMBA else fn
 
 
 def _lazy(fn):

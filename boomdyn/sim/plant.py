@@ -17,8 +17,8 @@ from collections.abc import Mapping
 import numpy as np
 import pinocchio as pin
 
-from boomdyn.base.jit import njit
-from boomdyn.dynamics.coupled import BodyKinematics, CoupledModel, DynamicsOutput
+from boomdyn.base.jit import direct, njit
+from boomdyn.dynamics.coupled import EB_STATES, BodyKinematics, CoupledModel, DynamicsOutput
 from boomdyn.dynamics.kinematics import I_L, receiver_pose_T
 from boomdyn.sim.protocols import CHANNELS
 
@@ -31,6 +31,86 @@ def _split(y, ip, qp, vp, il, static):
         vp[i] = y[6 + ip[i]]
     if static:
         vp[il] = 0.0
+
+
+@njit
+def _assemble_static(y, a, Minv, perm, il, dy):
+    """l locked: ``CoupledModel``'s ``_static_combine`` on a (the holding force tau_l [N] so that
+    a_l = 0, from the upper triangle of Minv) and then :func:`_assemble_dy` (static) in one call,
+    the same operations in the same order. Returns tau_l."""
+    tau_l = -a[il] / Minv[il, il]
+    for i in range(a.shape[0]):
+        a[i] += tau_l * (Minv[i, il] if i <= il else Minv[il, i])
+    a[il] = 0.0
+    for i in range(6):
+        dy[i] = y[6 + i]
+        dy[6 + i] = a[perm[i]]
+    dy[2] = 0.0
+    dy[8] = 0.0
+    return tau_l
+
+
+@njit
+def _sample_out(R_TB, R_TR, F23_R, f12_B, p_N, p_NR_R, k, nl, f12x, p):
+    """Row k of the sample loads after an RNEA: nozzle load ``-R_TB^T R_TR F23_R`` in S_B (as
+    ``coupled._loads_kernel``), F12x, and the receiver centre of mass ``p_N + R_TR p_NR_R``."""
+    for i in range(3):
+        acc = 0.0
+        for j in range(3):
+            Rk = R_TB[0, i] * R_TR[0, j] + R_TB[1, i] * R_TR[1, j] + R_TB[2, i] * R_TR[2, j]
+            acc += Rk * F23_R[j]
+        nl[k, i] = -acc
+    f12x[k] = f12_B[0]
+    x, y, z = p_NR_R[0], p_NR_R[1], p_NR_R[2]
+    for i in range(3):
+        p[k, i] = p_N[i] + (R_TR[i, 0] * x + R_TR[i, 1] * y + R_TR[i, 2] * z)
+
+
+_NDARRAY, _F8 = np.ndarray, np.dtype(float)
+
+
+def _as_state(y) -> np.ndarray:
+    """A state given as anything else than a float64 vector of >= 12 entries, as one."""
+    y = np.ascontiguousarray(y, dtype=float)
+    if y.ndim != 1 or y.shape[0] < 12:
+        raise ValueError(f"state must have 12 entries (q, v), got shape {y.shape}")
+    return y
+
+
+def _as_vector(x, n: int, what: str) -> np.ndarray:
+    """``x`` as a float64 vector of at least ``n`` entries (a kernel reads its first ``n``)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    if x.ndim != 1 or x.shape[0] < n:
+        raise ValueError(f"{what} must have {n} entries, got shape {x.shape}")
+    return x
+
+
+class _HotPath:
+    """What the Pinocchio backend's right-hand side reads at every call, looked up once: the
+    model and its data, their views, reused buffers, Pinocchio's functions and the compiled
+    kernels without their per-call argument checks (:func:`boomdyn.base.jit.direct`: every
+    array passed is one of these float64 buffers, or checked at the call)."""
+
+    def __init__(self, m: CoupledModel, qp, vp):
+        self.M, self.D, self.il, self.ip, self.perm = m.model, m.data, m.il, m.ip_q, m.perm
+        self.qp, self.vp, self.tau, self.zero6, self.fext = qp, vp, m._tau, m._zero6, m._fext
+        self.Minv = m.v_Minv
+        self.ddq = m.data.ddq  # pin.aba writes the accelerations here (a view, stays in place)
+        self.fk, self.aba, self.minv = pin.forwardKinematics, pin.aba, pin.computeMinverse
+        self.split, self.assemble = direct(_split), direct(_assemble_dy)
+        self.assemble_static = direct(_assemble_static)
+        self.kin_views = (m.v_R_fb, m.v_w_fb, m.v_R_r, m.v_vN_r, m.v_w_r)
+        self.fext6 = tuple(m.v_fext6)
+
+    def bind_aero(self, aero) -> None:
+        """The still-air aerodynamics kernel and its constant arrays (boom and receiver
+        parameters: fixed once the source is built)."""
+        from boomdyn.sim.aerosource import _coupled_kernel
+
+        b = aero.boom
+        self.aero_kernel = direct(_coupled_kernel)
+        self.X, self.buf = aero._X, aero._buf
+        self.aero_consts = (b.P, b.xg, b.wg, aero.receiver.P)
 
 
 @njit
@@ -165,6 +245,8 @@ class PinocchioBackend:
         self.model, self.aero, self.applied = model, aero, applied
         self._qp, self._vp = np.zeros(6), np.zeros(6)
         self.calls = 0
+        self._hot = _HotPath(model, self._qp, self._vp)
+        self._aero_bound = None
 
     def _load(self, t, y, mode, inputs):
         """Put the state into Pinocchio (Pinocchio order, v_l = 0 when static), run forward
@@ -191,12 +273,57 @@ class PinocchioBackend:
         )
 
     def rhs(self, t, y, mode, inputs, dy) -> float:
+        """dy = [v, qdd] (public order) at (t, y); returns F12x [N] (= -Q_l: the force on the EB
+        along x_B, the joint axis being -x_B): the holding force if static, the friction if
+        moving. The same calls and numbers as :meth:`_load` and ``CoupledModel._accelerations``,
+        with the per-call lookups and argument checks done once (:class:`_HotPath`)."""
         self.calls += 1
-        m = self.model
-        qp, vp = self._load(t, y, mode, inputs)
-        a, tau_l = m._accelerations(qp, vp, mode[0], mode[1])
-        _assemble_dy(y, a, m.perm, mode[0] == "static", dy)
-        return -tau_l  # F12x = -Q_l (force on the EB along x_B; the joint axis is -x_B)
+        h, state = self._hot, mode[0]
+        if type(y) is not _NDARRAY or y.dtype is not _F8 or y.ndim != 1 or y.shape[0] < 12:
+            y = _as_state(y)
+        static = state == "static"
+        if not static and state != "moving":
+            raise ValueError(f"eb_state must be one of {EB_STATES}, got {state!r}")
+        qp, vp = h.qp, h.vp
+        h.split(y, h.ip, qp, vp, h.il, static)
+        aero = self.aero
+        if aero is not None and inputs.wind is None and aero._fused:
+            if aero is not self._aero_bound:
+                h.bind_aero(aero)
+                self._aero_bound = aero
+            h.fk(h.M, h.D, qp, vp)
+            X, G, u = h.X, inputs.augmentation, inputs.u
+            X[0], X[1] = qp[h.il], vp[h.il]
+            if G is None:
+                G = aero.receiver.G
+            if type(u) is not _NDARRAY or u.dtype is not _F8 or u.ndim != 1 or u.shape[0] < 7:
+                u = _as_vector(u, 7, "inputs.u")
+            if type(G) is not _NDARRAY or G.dtype is not _F8 or G.ndim != 1 or G.shape[0] < 5:
+                G = _as_vector(G, 5, "augmentation gains")
+            h.aero_kernel(*h.kin_views, X, u, *h.aero_consts, G, h.buf, *h.fext6)
+        else:
+            self._load_generic(t, y, mode, inputs)
+        if static:
+            h.aba(h.M, h.D, qp, vp, h.zero6, h.fext)
+            h.minv(h.M, h.D, qp)
+            return -h.assemble_static(y, h.ddq, h.Minv, h.perm, h.il, dy)
+        fr = self.model.friction
+        tau = h.tau
+        tau[h.il] = tau_l = -mode[1] * fr.F0 - fr.Fk * vp[h.il]  # paper Eq. 14
+        h.aba(h.M, h.D, qp, vp, tau, h.fext)
+        h.assemble(y, h.ddq, h.perm, False, dy)
+        return -tau_l
+
+    def _load_generic(self, t, y, mode, inputs) -> None:
+        """:meth:`_load` after the state is split: forward kinematics and the applied wrenches of
+        any source (a wind, a user's receiver model, a callable, none)."""
+        m, qp, vp = self.model, self._qp, self._vp
+        if self.aero is not None:
+            pin.forwardKinematics(m.model, m.data, qp, vp)
+            self.aero.fill_fext(m, qp[m.il], vp[m.il], inputs, t)
+        else:
+            kin = m._kinematics(qp, vp)
+            m._set_fext_T(self.applied(t, kin, inputs) if self.applied is not None else None)
 
     def kinematics(self, q, v, mode) -> BodyKinematics:
         """Body kinematics at (q, v) (v_l = 0 when static)."""
@@ -226,31 +353,25 @@ class PinocchioBackend:
     def loads_at(self, t, Y, modes, controls, inputs, nl, f12x, p) -> np.ndarray:
         """Fill nozzle loads ``nl`` (n, 3), F12x ``f12x`` (n,) and receiver positions ``p`` (n, 3)
         at the output samples (times t, states Y, modes, the six channels ``controls`` (n, 6)):
-        the calls of :meth:`evaluate` and :meth:`receiver_position` sample after sample, the same
-        numbers, without building an output object per sample. Returns a bool (n,) array, False
-        where the dynamics raised (those rows are left for the caller)."""
-        m = self.model
-        inp, u = inputs, inputs.u
-        lever, out, solve, load, loads = (
-            m.geometry.p_NR_R,
-            m._loads_out,
-            m._solve,
-            self._load,
-            (m._loads),
-        )
+        per sample the accelerations of :meth:`rhs`, the RNEA joint wrenches and the loads of
+        :meth:`evaluate` and :meth:`receiver_position`, the same numbers, written into the rows
+        by one compiled call. Counts no plant calls (the caller restores the count). Returns a
+        bool (n,) array, False where the dynamics raised (those rows are left for the caller)."""
+        m, h = self.model, self._hot
+        u, rhs, rnea, dy = inputs.u, self.rhs, pin.rnea, np.empty(12)
+        M, D, qp, vp, a, fext = h.M, h.D, h.qp, h.vp, h.ddq, h.fext
+        out = direct(_sample_out)
+        views = (m.v_R_eb, m.v_R_r, m.v_f_r, m.v_f_eb, m.v_p_r, m.geometry.p_NR_R)
         ok = np.ones(len(t), dtype=bool)
         for k in range(len(t)):
             u[:6] = controls[k]
-            mode = modes[k]
             try:
-                qp, vp = load(t[k], Y[k, :12], mode, inp)
-                solve(qp, vp, mode[0], mode[1])
-                loads()
+                rhs(t[k], Y[k, :12], modes[k], inputs, dy)
+                rnea(M, D, qp, vp, a, fext)
             except Exception:  # a failed state: the caller keeps NaN loads
                 ok[k] = False
                 continue
-            nl[k], f12x[k] = out[:3], out[3]
-            p[k] = m.v_p_r + m.v_R_r @ lever
+            out(*views, k, nl, f12x, p)
         return ok
 
 
