@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from boomdyn.base.jit import njit
+from boomdyn.base.jit import direct, njit
 from boomdyn.numerics import rk_tables as _T
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
@@ -76,6 +76,46 @@ def _dense_eval(F, y_old, x, out):
         out[i] += y_old[i]
 
 
+@njit
+def _dense_head(y, y_old, f, K0, h, F):
+    """Rows 0-2 of DOP853's interpolant coefficients (scipy's Dop853DenseOutput): dy = y -
+    y_old, h K0 - dy, 2 dy - h (f + K0), element by element as numpy computes them."""
+    for i in range(y.shape[0]):
+        dy = y[i] - y_old[i]
+        F[0, i] = dy
+        F[1, i] = h * K0[i] - dy
+        F[2, i] = 2.0 * dy - h * (f[i] + K0[i])
+
+
+@njit
+def _dense_grid(F, y_old, t_old, h, dt, k0, k1, out, r0):
+    """:func:`_dense_eval` at the grid times k * dt, k0 <= k < k1, into rows r0... of out (the
+    same operations as ``Dense.__call__`` for each)."""
+    n = y_old.shape[0]
+    m = F.shape[0]
+    for k in range(k0, k1):
+        x = (k * dt - t_old) / h
+        row = r0 + k - k0
+        for i in range(n):
+            out[row, i] = 0.0
+        for j in range(m):
+            f = F[m - 1 - j]
+            fac = x if j % 2 == 0 else 1.0 - x
+            for i in range(n):
+                out[row, i] = (out[row, i] + f[i]) * fac
+        for i in range(n):
+            out[row, i] += y_old[i]
+
+
+@njit
+def all_finite(y) -> bool:
+    """No NaN or infinity in the vector ``y`` (``np.all(np.isfinite(y))`` without its ~3 us)."""
+    for i in range(y.shape[0]):
+        if not math.isfinite(y[i]):
+            return False
+    return True
+
+
 def _rms(x) -> float:
     return float(np.linalg.norm(x)) / x.size**0.5
 
@@ -123,6 +163,10 @@ class Dense:
         _dense_eval(self.F, self.y_old, (t - self.t_old) / self.h, out)
         return out
 
+    def grid_into(self, dt: float, k0: int, k1: int, out, r0: int) -> None:
+        """``out[r0 + k - k0] = self(k * dt)`` for k0 <= k < k1 (the output grid), in one call."""
+        _dense_grid(self.F, self.y_old, self.t_old, self.h, dt, k0, k1, out, r0)
+
 
 class Dop853:
     """Forward-in-time DOP853 with the attributes the simulator uses: ``t, y, t_old, status,
@@ -144,6 +188,9 @@ class Dop853:
         self.K = self.K_ext[: self.n_stages + 1]
         self._stages = _stage_table(self.A, self.C, self.K, self.n_stages)
         self._ys = np.empty(n)
+        # the stage kernel without the AOT build's per-call check (boomdyn.base.jit.direct):
+        # the solver passes it only its own float64 buffers and a float step
+        self._stage_state = direct(_stage_state)
         self._order = _T.DOP853_ERROR_ORDER
         self.restart(t0, y0, t_bound, first_step, f0)
 
@@ -162,16 +209,18 @@ class Dop853:
         else:
             self.h_abs = float(first_step)
         self.h_previous = None
+        self._dense = None
         self.status = "finished" if self.t >= t_bound else "running"
 
     def _rk_step(self, t, y, h):
         K, ys, fun = self.K, self._ys, self.fun
+        stage_state = self._stage_state
         K[0] = self.f
         for s, a_s, c_s, K_s in self._stages:
-            _stage_state(y, K, a_s, s, h, ys)
+            stage_state(y, K, a_s, s, h, ys)  # float64 arrays of the solver's own
             K_s[:] = fun(t + c_s * h, ys)
         y_new = np.empty_like(y)
-        _stage_state(y, K, self.B, self.n_stages, h, y_new)
+        stage_state(y, K, self.B, self.n_stages, h, y_new)
         K[-1] = fun(t + h, y_new)
         return y_new, K[-1].copy()
 
@@ -219,24 +268,26 @@ class Dop853:
                 break
             h_abs *= max(MIN_FACTOR, SAFETY * err ** (-1 / (self._order + 1)))
             rejected = True
-        self.h_previous, self.y_old = h, y
+        self.h_previous, self.y_old, self._dense = h, y, None
         self.t_old, self.t, self.y, self.h_abs, self.f = t, t_new, y_new, h_abs, f_new
         if self.t >= self.t_bound:
             self.status = "finished"
         return None
 
     def dense_output(self) -> Dense:
+        """The interpolant over the last step, made once per step (its three extra stages are
+        right-hand sides: the guards, the event search and the output samples share it)."""
+        if self._dense is not None:
+            return self._dense
         K, h = self.K_ext, self.h_previous
         for k, s in enumerate(range(self.n_stages + 1, K.shape[0])):
             _stage_state(self.y_old, K, self.A_EXTRA[k], s, h, self._ys)
             K[s] = self.fun(self.t_old + self.C_EXTRA[k] * h, self._ys)
         F = np.empty((_T.DOP853_INTERPOLATOR_POWER, len(self.y)))
-        dy = self.y - self.y_old
-        F[0] = dy
-        F[1] = h * K[0] - dy
-        F[2] = 2 * dy - h * (self.f + K[0])
+        _dense_head(self.y, self.y_old, self.f, K[0], h, F)
         F[3:] = h * (self.D @ K)
-        return Dense(self.t_old, self.t, self.y_old.copy(), F)
+        self._dense = Dense(self.t_old, self.t, self.y_old.copy(), F)
+        return self._dense
 
 
 @njit
@@ -282,6 +333,7 @@ class Rk45(Dop853):
         self.K = np.empty((self.n_stages + 1, n))
         self._stages = _stage_table(self.A, self.C, self.K, self.n_stages)
         self._ys = np.empty(n)
+        self._stage_state = direct(_stage_state)
         self._order = _T.RK45_ERROR_ORDER
         self.restart(t0, y0, t_bound, first_step, f0)
 

@@ -32,7 +32,7 @@ import numpy as np
 from boomdyn.base.jit import njit
 from boomdyn.base.params import Envelope
 from boomdyn.dynamics.kinematics import I_L
-from boomdyn.numerics.integrators import Dop853, Rk45
+from boomdyn.numerics.integrators import Dop853, Rk45, all_finite
 from boomdyn.numerics.roots import EPS, brent
 from boomdyn.sim.augmentation import default_controllers
 from boomdyn.sim.controllers import UNLIMITED, ControlSystem, Measurer, channel_limits
@@ -308,6 +308,7 @@ class _Run:
         self.cache = {}
         self.reuse = False
         self.fun = self._make_fun(len(y))
+        self.fixed_inputs = not (c.generic or c.holds)  # inputs(t, y) is c.held throughout
         n_grid = int(math.floor(self.t_final / opt.output_dt + 1e-9))
         self.n_grid, self.next_k = n_grid, 0
         self.samples = Samples(n_grid + 1, len(y))
@@ -340,7 +341,11 @@ class _Run:
 
     def record_until(self, t_hi, solver, include_hi=False, y_hi=None):
         """Record the grid samples up to t_hi from the step's dense output (built only if a
-        sample lies strictly inside the step)."""
+        sample lies strictly inside the step). With inputs fixed over the step (no held
+        command slewing, no continuous controller) and DOP853, the samples strictly inside go
+        into the table in one call (:meth:`Samples.add_grid`, the same numbers)."""
+        if solver is not None and self.fixed_inputs and type(solver) is Dop853:
+            self._record_grid(t_hi, solver)
         dense, dt = None, self.opt.output_dt
         while self.next_k <= self.n_grid and self.next_k * dt <= t_hi + 1e-12 * max(1.0, t_hi):
             tk = self.next_k * dt
@@ -355,6 +360,18 @@ class _Run:
                 yk = dense(tk)
             self.add_sample(tk, yk)
             self.next_k += 1
+
+    def _record_grid(self, t_hi, solver) -> None:
+        """The grid samples that :meth:`record_until` would take from the dense output one by
+        one (strictly before t_hi and not within its 1e-13 of it), in one call."""
+        dt, k0 = self.opt.output_dt, self.next_k
+        k = k0
+        lim = t_hi - 1e-13 * max(1.0, t_hi)
+        while k <= self.n_grid and k * dt < lim:
+            k += 1
+        if k - k0 >= 2:
+            self.samples.add_grid(dt, k0, k, solver.dense_output(), self.mode, self.controls.held)
+            self.next_k = k
 
     def add_sample(self, tk, yk):
         # the holds change later: keep the values now
@@ -413,7 +430,7 @@ class _Run:
         msg = solver.step()
         if solver.status == "failed":
             raise _Failure(f"integrator failed at t = {solver.t:.9g} s: {msg}")
-        if not np.all(np.isfinite(solver.y)):
+        if not all_finite(solver.y):
             raise _Failure(f"non-finite state at t = {solver.t:.9g} s")
         # next segment starts with the step the solver proposes, not with a step cut short to
         # land on a controller sample or the horizon
