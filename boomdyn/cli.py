@@ -462,7 +462,44 @@ def _finish_subcommand(name, parser):
             a.help = f"{a.help or a.dest} (default: off)"
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: subcommands that their own modules register: name -> (module under boomdyn, the one-line
+#: help those modules give; tests/test_startup.py checks that the two agree)
+MODULE_COMMANDS = {
+    "check": ("analysis.check", "cross-check the Pinocchio model against the Kane model"),
+    "scenarios": ("study.paper", "list the built-in scenarios"),
+    "run": ("study.paper", "run a scenario (built-in name or FILE.toml)"),
+    "study": ("study.paper", "run the whole paper study and write a report"),
+    "sweep": ("study.sweep", "run a grid of cases in parallel, one summary row each"),
+    "gusts": ("study.environment", "write the turbulence at the receiver's CG as CSV"),
+    "campaigns": ("study.montecarlo", "list the built-in Monte Carlo campaigns"),
+    "montecarlo": (
+        "study.montecarlo",
+        "run a Monte Carlo campaign (resumable; local processes or Dask)",
+    ),
+}
+
+
+def _chosen_command(argv) -> str | None:
+    """The subcommand ``argv`` runs, if it is one of :data:`MODULE_COMMANDS` or a built-in one
+    (then only that command's module is imported to build the parser: ``boomdyn run`` does not
+    import the sweep, Monte Carlo and environment modules); None for ``--help``, ``--version``,
+    nothing or an unknown word (every module registers its command, as the listing needs)."""
+    if argv is None:
+        return None
+    argv = list(argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    if first is None or any(a in ("-h", "--help", "--version") for a in argv[: argv.index(first)]):
+        return None
+    return first if first in MODULE_COMMANDS or first in BUILTIN_COMMANDS else None
+
+
+#: subcommands this module defines itself
+BUILTIN_COMMANDS = ("trim", "modes", "linearize", "view")
+
+
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The command-line parser: every command's options, or (``argv`` given, as :func:`main`
+    does) only those of the command ``argv`` runs (:func:`_chosen_command`)."""
     from boomdyn import __version__
 
     ap = _Parser(
@@ -545,16 +582,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="URDF of the system (default: the packaged models/boom_receiver.urdf)",
     )
     p.set_defaults(func=cmd_view)
-    for name, mod in (
-        ("check", "analysis.check"),
-        ("scenarios", "study.paper"),
-        ("run", "study.paper"),
-        ("study", "study.paper"),
-        ("sweep", "study.sweep"),
-        ("gusts", "study.environment"),
-        ("campaigns", "study.montecarlo"),
-        ("montecarlo", "study.montecarlo"),
-    ):
+    chosen = _chosen_command(argv)
+    for name, (mod, line) in MODULE_COMMANDS.items():
+        if chosen is not None and chosen != name:  # another command runs: its line only
+            sub.add_parser(name, help=line)
+            continue
         module = __import__(f"boomdyn.{mod}", fromlist=["register"])  # core: must import
         getattr(module, f"register_{name}")(sub, _add_common)
     for name, parser in sub.choices.items():
@@ -564,7 +596,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    ap = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ap = build_parser(argv)
     try:
         args = ap.parse_args(argv)
     except SystemExit as exc:

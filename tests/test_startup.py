@@ -76,3 +76,43 @@ print("matplotlib.pyplot" in sys.modules)
     assert p.stdout.split() == ["False", "False"], p.stdout
     assert (tmp_path / "a" / "up.csv").exists() and not (tmp_path / "a" / "tiny.png").exists()
     assert (tmp_path / "b" / "tiny.png").exists()
+
+
+def test_command_lines_match_their_modules():
+    """The one-line help that ``boomdyn.cli`` gives a command it does not import (when another
+    command runs) is the line that command's module registers: the listing cannot drift."""
+    import argparse
+
+    from boomdyn import cli
+
+    sub = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    registered = {a.dest: a.help for a in sub._choices_actions}
+    for name, (_mod, line) in cli.MODULE_COMMANDS.items():
+        assert registered[name] == line, name
+    for name in cli.BUILTIN_COMMANDS:
+        assert name in registered
+
+
+def test_a_command_imports_only_its_own_module(tmp_path):
+    """``boomdyn run`` builds its parser without importing the sweep, Monte Carlo, gusts or
+    check modules (tens of ms of start-up); ``boomdyn sweep --help`` still gets the sweep's
+    options, and an unknown command still lists every command."""
+    scen = tmp_path / "tiny.toml"
+    scen.write_text('name = "tiny"\ntitle = "t"\nhorizon_s = 0.05\n[[cases]]\nname = "up"\n')
+    others = ["boomdyn.study.sweep", "boomdyn.study.montecarlo", "boomdyn.study.campaign",
+              "boomdyn.analysis.check"]  # fmt: skip
+    code = f"""
+import sys
+from boomdyn.cli import main
+assert main(["run", {str(scen)!r}, "--out", {str(tmp_path / "a")!r}, "--no-plots"]) == 0
+print(sorted(m for m in {others!r} if m in sys.modules))
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.split("\n")[-2] == "[]", p.stdout
+    p = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "sweep", "--help"], capture_output=True, text=True
+    )
+    assert p.returncode == 0 and "--workers" in p.stdout, p.stdout
+    p = subprocess.run([sys.executable, "-m", "boomdyn.cli", "rnu"], capture_output=True, text=True)
+    assert p.returncode == 2 and "montecarlo" in p.stderr and "sweep" in p.stderr, p.stderr

@@ -12,8 +12,6 @@ import numpy as np
 
 from boomdyn.analysis.trim import TrimResult, trim
 from boomdyn.base.io import atomic_write_json, atomic_write_text
-from boomdyn.control.alas import load_alas
-from boomdyn.control.receiver_control import resolve
 from boomdyn.sim.augmentation import default_controllers
 from boomdyn.sim.disturbance import disturbed_state
 from boomdyn.sim.plant import Inputs
@@ -70,9 +68,13 @@ def case_controllers(system: System, tr: TrimResult, case: Case, *, alas=None) -
     out = []
     if mode in ("sas", "pilot"):
         out = default_controllers(system.config, tr.inputs.alpha_ref)
-    if mode in ("station_keeping", "pilot"):
+    if mode in ("station_keeping", "pilot"):  # the linear design: imported only when flown so
+        from boomdyn.control.receiver_control import resolve
+
         out.append(resolve(system, tr, mode).controller)
     if case.alas:
+        from boomdyn.control.alas import load_alas
+
         ba = system.config.boom_aero
         out.append(alas or load_alas(rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit)))
     return out
