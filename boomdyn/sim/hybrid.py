@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from boomdyn.base.jit import njit
 from boomdyn.dynamics.kinematics import I_L, I_PHI, I_THETA, I_THETA_T
 from boomdyn.sim.result import Event
 
@@ -150,6 +151,16 @@ _H = (
 )  # cubic Hermite basis
 
 
+@njit
+def _hermite_positive(g0, a, g1, b, H0, H1, H2, H3) -> bool:
+    """Whether the cubic Hermite g0 H0 + a H1 + g1 H2 + b H3 is positive at every probe point
+    (``p.min() > 0`` of the numpy expression, the same sums in the same order; NaN: False)."""
+    for i in range(H0.shape[0]):
+        if not g0 * H0[i] + a * H1[i] + g1 * H2[i] + b * H3[i] > 0.0:
+            return False
+    return True
+
+
 def _first_sign_change(g, xs, t0, h):
     for k, gk in enumerate(g):
         if gk <= 0.0:
@@ -167,8 +178,7 @@ def interior_crossing(solver, mode, F0, g0, g1, t0, t1, g_sw_at):
     if mode[0] == "moving":
         s = mode[1]
         d0, d1 = s * solver.K[0][6 + I_L], s * solver.f[6 + I_L]
-        p = g0 * _H[0] + h * d0 * _H[1] + g1 * _H[2] + h * d1 * _H[3]
-        if p.min() > 0.0:
+        if _hermite_positive(g0, h * d0, g1, h * d1, *_H):
             return None
         dense = solver.dense_output()
         g = [s * dense(t0 + x * h)[6 + I_L] for x in _X_PROBE]

@@ -1,0 +1,111 @@
+"""Where a case's cost goes, against the floor of what it must call (issue 18), in one run.
+
+A paper case (fig5b, three cases; fig4/static) is timed whole (``run_case``, CPU time, best of
+interleaved rounds) and split into what it must do:
+
+- ``N_rhs`` right-hand sides (the integrator's, counted by the plant), each a forward
+  kinematics, the compiled aerodynamics kernel and a ``pin.aba`` (and, EB static, a
+  ``pin.computeMinverse``);
+- ``N_s`` output samples, each the same dynamics plus a ``pin.rnea`` for the joint wrenches
+  (the nozzle load needs the accelerations at that state: the sample loads are not
+  interpolated, so that they are exact at every sample);
+- the rest: the stepper, the guards and event search, the sampled controllers, the result.
+
+It prints the bare costs of those calls (each in a tight loop: the floor, with hot caches), the
+floor of a case (N_rhs and N_s times the calls each must make, nothing else), and the measured
+case, all as ratios to a bare ``pin.aba`` (with external forces) -- the unit of the issue's
+"per case <= 5x (RHS calls x pin.aba)" bar.
+
+Run: ``.venv/bin/python benchmarks/bench_case_cost.py`` (part of ``make bench``).
+"""
+
+from __future__ import annotations
+
+import time
+import timeit
+
+import numpy as np
+import pinocchio as pin
+
+from boomdyn.analysis.trim import trim
+from boomdyn.base import jit
+from boomdyn.sim.system import System
+from boomdyn.study.runner import run_case
+from boomdyn.study.scenario import load_scenario
+
+CASES = (("fig5b", None), ("fig4", "static"))
+
+
+def best_us(fn, number=5000, rounds=7) -> float:
+    fn()
+    return min(timeit.timeit(fn, number=number) / number * 1e6 for _ in range(rounds))
+
+
+def bare_calls(s, tr) -> dict:
+    """Best time [us] of each call a right-hand side or a sample must make, in a tight loop."""
+    be, m = s.plant.impl, s.model
+    y, inp, dy = tr.y0.copy(), tr.inputs, np.empty(12)
+    be.rhs(0.0, y, ("static", 0.0), inp, dy)  # binds the hot path
+    h = be._hot
+    G = s.plant.aero.receiver.G
+    qp, vp = h.qp, h.vp
+    return {
+        "pin.aba (fext)": best_us(lambda: h.aba(h.M, h.D, qp, vp, h.tau, h.fext)),
+        "pin.forwardKinematics": best_us(lambda: h.fk(h.M, h.D, qp, vp)),
+        "pin.computeMinverse": best_us(lambda: h.minv(h.M, h.D, qp)),
+        "pin.rnea (fext)": best_us(lambda: pin.rnea(h.M, h.D, qp, vp, h.tau, h.fext)),
+        "aero kernel (16 arrays)": best_us(
+            lambda: h.aero_kernel(*h.kin_views, h.X, inp.u, *h.aero_consts, G, h.buf, *h.fext6)
+        ),
+        "state split kernel": best_us(lambda: h.split(y, h.ip, qp, vp, h.il, True)),
+        "Plant.rhs, EB static": best_us(lambda: be.rhs(0.0, y, ("static", 0.0), inp, dy)),
+        "Plant.rhs, EB moving": best_us(lambda: be.rhs(0.0, y, ("moving", 1.0), inp, dy)),
+    }
+
+
+def case_times(s, tr, rounds=7) -> list:
+    """(name, best CPU time [s], rhs calls, samples, static share of samples) per case."""
+    items = []
+    for name, only in CASES:
+        sc = load_scenario(name)
+        items += [(sc, c) for c in sc.cases if only is None or c.name == only]
+    best = {}
+    for _ in range(rounds):
+        for sc, c in items:
+            t0 = time.process_time()
+            r = run_case(s, tr, sc, c).result
+            dt = time.process_time() - t0
+            k = f"{sc.name}/{c.name}"
+            static = float(np.mean(r.eb_state == "static"))
+            best[k] = (min(best.get(k, (np.inf,))[0], dt), r.nfev, len(r.t), static)
+    return [(k, *v) for k, v in best.items()]
+
+
+def main():
+    s = System.build()
+    tr = trim(s)
+    print(f"kernels: {'ahead-of-time build' if jit.aot_in_use() else 'numba JIT'}")
+    rows = case_times(s, tr)
+    b = bare_calls(s, tr)
+    aba = b["pin.aba (fext)"]
+    print("bare calls (tight loop, best of 7) [us] and as x pin.aba:")
+    for k, v in b.items():
+        print(f"  {k:28s} {v:6.2f} us {v / aba:5.2f}x")
+    fixed = b["pin.forwardKinematics"] + b["aero kernel (16 arrays)"] + aba
+    print(
+        "per case: measured, and the floor = N_rhs x (FK + aero + aba [+ Minv if static]) + "
+        "N_s x (the same + rnea): what the case must call, nothing else"
+    )
+    for name, t, n, ns, st in rows:
+        per_rhs = fixed + st * b["pin.computeMinverse"]
+        floor = n * per_rhs + ns * (per_rhs + b["pin.rnea (fext)"])
+        unit = n * aba * 1e-6
+        print(
+            f"  {name:22s} {t * 1e3:6.1f} ms, {n:5d} rhs, {ns:5d} samples ({100 * st:3.0f} % "
+            f"static): {t / unit:5.2f}x measured, floor {floor * 1e-6 / unit:5.2f}x "
+            f"(of which samples {ns * (per_rhs + b['pin.rnea (fext)']) * 1e-6 / unit:4.2f}x)"
+        )
+
+
+if __name__ == "__main__":
+    main()

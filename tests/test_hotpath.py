@@ -1,0 +1,136 @@
+"""The hot paths (issue 18) give the numbers of the general paths they stand in for, bit for bit.
+
+Each fast path is checked against a second derivation still in the code: the right-hand side
+against ``_load`` + ``CoupledModel._accelerations`` (the generic calls), the sample loads
+against ``evaluate`` (a DynamicsOutput per sample), the grid samples against ``Dense.__call__``
+one time at a time, the Hermite probe against its numpy expression. Equality is exact: the fast
+paths make the same floating-point operations in the same order, so any difference is a defect.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from boomdyn.analysis.trim import trim
+from boomdyn.numerics.integrators import Dop853
+from boomdyn.sim.hybrid import _H, _hermite_positive
+from boomdyn.sim.plant import Inputs, _assemble_dy
+from boomdyn.sim.result import Samples
+from boomdyn.sim.system import System
+
+
+@pytest.fixture(scope="module")
+def sys_trim():
+    s = System.build()
+    return s, trim(s)
+
+
+def _generic_rhs(be, t, y, mode, inputs, dy):
+    qp, vp = be._load(t, y, mode, inputs)
+    a, tau_l = be.model._accelerations(qp, vp, mode[0], mode[1])
+    _assemble_dy(y, a, be.model.perm, mode[0] == "static", dy)
+    return -tau_l
+
+
+def _states(tr, rng, n):
+    for k in range(n):
+        y = tr.y0 + rng.normal(size=12) * np.r_[[0.05] * 6, [0.2] * 6]
+        inp = tr.inputs.copy()
+        inp.u[:6] += rng.normal(size=6) * 0.02
+        if k % 3 == 0:
+            inp.augmentation = np.array([1.0, 2.0, 0.5, 0.3, 0.2])
+        yield y, inp, (("static", "moving")[k % 2], (1.0, -1.0)[(k // 2) % 2])
+
+
+def test_rhs_is_the_generic_path(sys_trim):
+    s, tr = sys_trim
+    be = s.plant.impl
+    rng = np.random.default_rng(3)
+    for y, inp, mode in _states(tr, rng, 400):
+        d1, d2 = np.empty(12), np.empty(12)
+        f1 = _generic_rhs(be, 0.1, y, mode, inp, d1)
+        f2 = be.rhs(0.1, y, mode, inp, d2)
+        assert np.array_equal(d1, d2) and f1 == f2, mode
+
+
+def test_rhs_takes_any_state_and_gains(sys_trim):
+    """A list, a strided view or a longer vector for y, int gains: the same numbers as float64
+    vectors (the checks that guard the unchecked kernels); a short state is refused."""
+    s, tr = sys_trim
+    be = s.plant.impl
+    y = tr.y0.copy()
+    ref = np.empty(12)
+    be.rhs(0.0, y, ("static", 0.0), tr.inputs, ref)
+    for yy in (list(y), np.r_[y, 7.0], np.repeat(y, 2)[::2]):  # a strided view too
+        d = np.empty(12)
+        be.rhs(0.0, yy, ("static", 0.0), tr.inputs, d)
+        assert np.array_equal(d, ref)
+    gains = tr.inputs.copy(augmentation=np.array([1, 2, 0, 0, 0]))
+    as_float = tr.inputs.copy(augmentation=np.array([1.0, 2.0, 0.0, 0.0, 0.0]))
+    d1, d2 = np.empty(12), np.empty(12)
+    be.rhs(0.0, y, ("moving", 1.0), gains, d1)
+    be.rhs(0.0, y, ("moving", 1.0), as_float, d2)
+    assert np.array_equal(d1, d2)
+    with pytest.raises(ValueError):
+        be.rhs(0.0, y[:6], ("static", 0.0), tr.inputs, np.empty(12))
+    with pytest.raises(ValueError):
+        be.rhs(0.0, y, ("stuck", 0.0), tr.inputs, np.empty(12))
+
+
+def test_sample_loads_are_evaluate(sys_trim):
+    s, tr = sys_trim
+    be = s.plant.impl
+    rng = np.random.default_rng(5)
+    rows = list(_states(tr, rng, 120))
+    n = len(rows)
+    Y = np.array([r[0] for r in rows])
+    modes = [r[2] for r in rows]
+    controls = np.array([r[1].u[:6] for r in rows])
+    t = np.linspace(0.0, 1.0, n)
+    nl, f12x, p = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
+    inp = tr.inputs.copy()
+    assert be.loads_at(t, Y, modes, controls, inp, nl, f12x, p).all()
+    for k in range(n):
+        ik = tr.inputs.copy()
+        ik.u[:6] = controls[k]
+        out = be.evaluate(t[k], Y[k], modes[k], ik)
+        assert np.array_equal(out.nozzle_load_B, nl[k]) and out.f12x == f12x[k]
+        assert np.array_equal(be.receiver_position(Y[k, :6]), p[k])
+
+
+def test_grid_samples_are_the_dense_output():
+    """Samples.add_grid fills the rows Dense.__call__ gives one time at a time, and the
+    solver's interpolant is made once per step (its three extra stages)."""
+    calls = [0]
+
+    def f(t, y):
+        calls[0] += 1
+        return np.r_[y[6:], -np.sin(y[:6]) - 0.1 * y[6:]]
+
+    sol = Dop853(f, 0.0, np.linspace(0.1, 1.2, 12), 10.0, 1e-9, 1e-9)
+    sol.step()
+    n0 = calls[0]
+    dense = sol.dense_output()
+    assert sol.dense_output() is dense and calls[0] == n0 + 3
+    dt = 0.1 * (sol.t - sol.t_old)
+    k0 = int(np.ceil(sol.t_old / dt)) + 1
+    a, b = Samples(64), Samples(64)
+    a.add_grid(dt, k0, k0 + 8, dense, ("static", 0.0), Inputs())
+    for k in range(k0, k0 + 8):
+        b.add(k * dt, dense(k * dt), ("static", 0.0), Inputs())
+    for x, y in zip(a.arrays(), b.arrays(), strict=True):
+        assert np.array_equal(x, y)
+    assert a.mode == b.mode
+    sol.step()
+    assert sol.dense_output() is not dense
+
+
+def test_hermite_probe_is_the_numpy_expression():
+    rng = np.random.default_rng(11)
+    for _ in range(5000):
+        g0, g1 = rng.exponential(size=2) * 10 ** rng.uniform(-6, 3)
+        a, b = rng.normal(size=2) * 10 ** rng.uniform(-6, 3)
+        p = g0 * _H[0] + a * _H[1] + g1 * _H[2] + b * _H[3]
+        assert (p.min() > 0.0) == _hermite_positive(g0, a, g1, b, *_H)
+    assert not _hermite_positive(np.nan, 0.0, 1.0, 0.0, *_H)
