@@ -43,7 +43,7 @@ def best_us(fn, number=5000, rounds=7) -> float:
 
 def bare_calls(s, tr) -> dict:
     """Best time [us] of each call a right-hand side or a sample must make, in a tight loop."""
-    be, m = s.plant.impl, s.model
+    be = s.plant.impl
     y, inp, dy = tr.y0.copy(), tr.inputs, np.empty(12)
     be.rhs(0.0, y, ("static", 0.0), inp, dy)  # binds the hot path
     h = be._hot
