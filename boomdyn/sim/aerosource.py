@@ -295,16 +295,16 @@ class AeroSource:
         if not self._fused:
             raise NotImplementedError("a wind needs the stability-derivative receiver model")
         X, G = self._pack(l, u6, inputs)
-        _wind_points(
-            R_TB, self.p_TP_T, self._s_boom, R_TR, p_TR, self._r_R, self._P,
-            self.boom.xg.shape[0], self.L_FB, l, self.boom.xg, p_N, self.p_NR_R,
-        )  # fmt: skip
         field = inputs.wind
-        if field.compiled is not None and p_N.shape[0] == 3:
+        if field.compiled is not None and p_N.shape[0] == 3:  # the points: in the fused kernel
             self._kernel_fused(R_TB, w_B, R_TR, vN_R, w_R, p_N, inputs, G, f, t, field)
             if p_TR is not self._p_TR:
                 p_TR[:] = self._p_TR
             return
+        _wind_points(
+            R_TB, self.p_TP_T, self._s_boom, R_TR, p_TR, self._r_R, self._P,
+            self.boom.xg.shape[0], self.L_FB, l, self.boom.xg, p_N, self.p_NR_R,
+        )  # fmt: skip
         W = field.wind_T(t, self._P)
         RG = field.gust_rates_R(t, p_TR) if field.rate_sources else self._RG
         b, r = self.boom, self.receiver
