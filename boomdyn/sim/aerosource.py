@@ -18,7 +18,7 @@ from aero.boom import BoomAerodynamics, boom_kernel, boom_kernel_wind
 from aero.receiver import StabilityDerivativeReceiver, receiver_kernel
 from aero.turbulence import wind_kernel_into
 from aero.wake import segments_kernel
-from boomdyn.base.jit import njit
+from boomdyn.base.jit import direct, njit
 from boomdyn.base.params import Config
 from boomdyn.dynamics.coupled import BodyKinematics
 from boomdyn.dynamics.model import Geometry
@@ -192,6 +192,20 @@ def _coupled_kernel_fused(
     )
 
 
+_NDARRAY, _F8 = np.ndarray, np.dtype(float)
+
+
+def _float_vector(x, n: int, ndim: int = 1):
+    """``x`` itself if it is a float64 array of ``ndim`` dimensions (n entries along each), else
+    it converted to one (a kernel called without its argument check reads it)."""
+    if type(x) is _NDARRAY and x.dtype is _F8 and x.ndim == ndim and x.shape[0] >= n:
+        return x
+    x = np.ascontiguousarray(x, dtype=float)
+    if x.ndim != ndim or any(k < n for k in x.shape):
+        raise ValueError(f"expected {ndim}-d float values of size {n}, got shape {x.shape}")
+    return x
+
+
 class AeroSource:
     """Aerodynamic wrenches on fixed boom, extension boom and receiver.
 
@@ -245,7 +259,7 @@ class AeroSource:
         self._P, self._W, self._VW = self._PWV[:npt], self._PWV[npt : 2 * npt], self._PWV[2 * npt :]
         self._RG = np.zeros(3)
         self._p_TR = self._K[5:8]  # receiver CG in S_T, set by _wind_points on the hot path
-        self._fused_for, self._fused_args = None, None
+        self._fused_for, self._fused_args, self._fused_kernel = None, None, None
 
     def receiver_air_velocity_R(self, kin: BodyKinematics) -> np.ndarray:
         """Receiver centre of mass velocity relative to the air (still air), S_R [m/s]."""
@@ -284,11 +298,11 @@ class AeroSource:
     def _wrenches_local_wind(self, kin: BodyKinematics, inputs, t):
         """The wind path from body kinematics (Kane backend): the same kernel as fill_fext."""
         f = [np.zeros(6) for _ in range(3)]
-        w_R = np.asarray(kin.omega_TR_R, float)
-        vN_R = kin.v_TR_R - np.cross(w_R, self.p_NR_R)
-        self._kernel_wind(
-            kin.R_TB, kin.omega_TB_B, kin.R_TR, vN_R, w_R, kin.p_TR_T, kin.l, kin.u6, inputs, t, f
-        )
+        w_R = _float_vector(kin.omega_TR_R, 3)
+        vN_R = _float_vector(kin.v_TR_R - np.cross(w_R, self.p_NR_R), 3)
+        R_TB, R_TR = _float_vector(kin.R_TB, 3, 2), _float_vector(kin.R_TR, 3, 2)
+        w_B, p_TR = _float_vector(kin.omega_TB_B, 3), _float_vector(kin.p_TR_T, 3)
+        self._kernel_wind(R_TB, w_B, R_TR, vN_R, w_R, p_TR, kin.l, kin.u6, inputs, t, f)
         return tuple((v[:3], v[3:]) for v in f)
 
     def _kernel_wind(self, R_TB, w_B, R_TR, vN_R, w_R, p_TR, l, u6, inputs, t, f, p_N=_NO_POINT):
@@ -332,11 +346,25 @@ class AeroSource:
         return self._fused_args
 
     def _kernel_fused(self, R_TB, w_B, R_TR, vN_R, w_R, p_N, inputs, G, f, t, field):
+        """The fused kernel without the AOT build's per-call check of its 25 arguments
+        (:func:`boomdyn.base.jit.direct`): every array is one of this source's or the model's
+        float64 buffers (or made one by :meth:`_wrenches_local_wind`), except the inputs and
+        gains, checked here."""
         b, r = self.boom, self.receiver
-        _coupled_kernel_fused(
-            R_TB, w_B, R_TR, vN_R, w_R, p_N, inputs.u, G, f[0], f[1], f[2], t, self._X, self._K,
+        kernel = self._fused_kernel or self._bind_fused()
+        u = inputs.u
+        if type(u) is not _NDARRAY or u.dtype is not _F8 or u.ndim != 1 or u.shape[0] < 7:
+            u = _float_vector(u, 7)
+        if type(G) is not _NDARRAY or G.dtype is not _F8 or G.ndim != 1 or G.shape[0] < 5:
+            G = _float_vector(G, 5)
+        kernel(
+            R_TB, w_B, R_TR, vN_R, w_R, p_N, u, G, f[0], f[1], f[2], float(t), self._X, self._K,
             b.P, b.xg, b.wg, r.P, self._buf, self._PWV, self._r_R, *self._fused_terms(field),
         )  # fmt: skip
+
+    def _bind_fused(self):
+        self._fused_kernel = direct(_coupled_kernel_fused)
+        return self._fused_kernel
 
     def fill_fext(self, model, l: float, u6: float, inputs, t: float = 0.0) -> None:
         """Hot path: after ``forwardKinematics``, write the aero wrenches into the model's fext
