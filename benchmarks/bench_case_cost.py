@@ -81,6 +81,27 @@ def case_times(s, tr, rounds=7) -> list:
     return [(k, *v) for k, v in best.items()]
 
 
+def campaign_samples(n=4, rounds=3) -> list:
+    """(label, best CPU time [s], rhs calls summed over the arms) of ``n`` samples of the
+    built-in ``alas_validation`` campaign (moderate turbulence, two arms), as a worker runs
+    them (``montecarlo.run_sample``: trim cache, the case, its summary row)."""
+    from boomdyn.study import montecarlo as mc
+    from boomdyn.study.campaign import load_campaign
+
+    ctx = mc.make_context(load_campaign("alas_validation"))
+    items = mc.sample_items(ctx.campaign, list(range(n)))
+    mc.run_sample(ctx, *items[0])  # trim and the arms' systems cached, as in a worker
+    best = {}
+    for _ in range(rounds):
+        for i, values in items:
+            t0 = time.process_time()
+            rows = mc.run_sample(ctx, i, values)
+            dt = time.process_time() - t0
+            calls = sum(r.get("rhs_calls") or 0 for r in rows)
+            best[i] = (min(best.get(i, (np.inf,))[0], dt), calls)
+    return [(f"alas_validation/{i}", t, n) for i, (t, n) in best.items()]
+
+
 def main():
     s = System.build()
     tr = trim(s)
@@ -105,6 +126,10 @@ def main():
             f"static): {t / unit:5.2f}x measured, floor {floor * 1e-6 / unit:5.2f}x "
             f"(of which samples {ns * (per_rhs + b['pin.rnea (fext)']) * 1e-6 / unit:4.2f}x)"
         )
+    print("campaign samples (moderate turbulence, both arms; the right-hand side in wind is")
+    print("  dearer than in still air, see bench_rhs.py):")
+    for name, t, n in campaign_samples():
+        print(f"  {name:22s} {t * 1e3:6.1f} ms, {n:5d} rhs: {t / (n * aba * 1e-6):5.2f}x measured")
 
 
 if __name__ == "__main__":

@@ -134,3 +134,24 @@ def test_hermite_probe_is_the_numpy_expression():
         p = g0 * _H[0] + a * _H[1] + g1 * _H[2] + b * _H[3]
         assert (p.min() > 0.0) == _hermite_positive(g0, a, g1, b, *_H)
     assert not _hermite_positive(np.nan, 0.0, 1.0, 0.0, *_H)
+
+
+def test_rhs_in_wind_is_the_generic_path(sys_trim):
+    """In moderate turbulence and the tanker's wake (the fused wind kernel) the right-hand side
+    is fill_fext's, bit for bit, at random states and times."""
+    from boomdyn.sim.environment import wind_field
+    from boomdyn.study.environment import Environment, environment_sources
+
+    s, tr = sys_trim
+    be = s.plant.impl
+    env = Environment(turbulence="moderate", turbulence_seed=7, wake=True)
+    field = wind_field(environment_sources(env, s, 20.0), s.aero.stations)
+    assert field.compiled is not None  # the fused path is the one under test
+    rng = np.random.default_rng(9)
+    for y, inp, mode in _states(tr, rng, 200):
+        inp.wind = field
+        t = float(rng.uniform(0.0, 20.0))
+        d1, d2 = np.empty(12), np.empty(12)
+        f1 = _generic_rhs(be, t, y, mode, inp, d1)
+        f2 = be.rhs(t, y, mode, inp, d2)
+        assert np.array_equal(d1, d2) and f1 == f2, mode

@@ -100,17 +100,21 @@ class _HotPath:
         self.split, self.assemble = direct(_split), direct(_assemble_dy)
         self.assemble_static = direct(_assemble_static)
         self.kin_views = (m.v_R_fb, m.v_w_fb, m.v_R_r, m.v_vN_r, m.v_w_r)
+        self.p_N = m.v_p_r
         self.fext6 = tuple(m.v_fext6)
 
     def bind_aero(self, aero) -> None:
-        """The still-air aerodynamics kernel and its constant arrays (boom and receiver
-        parameters: fixed once the source is built)."""
-        from boomdyn.sim.aerosource import _coupled_kernel
+        """The aerodynamics kernels (still air; a wind whose sources compile) and their
+        constant arrays and buffers (boom and receiver parameters, sample points: fixed once
+        the source is built)."""
+        from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
 
         b = aero.boom
         self.aero_kernel = direct(_coupled_kernel)
+        self.wind_kernel = direct(_coupled_kernel_fused)
         self.X, self.buf = aero._X, aero._buf
         self.aero_consts = (b.P, b.xg, b.wg, aero.receiver.P)
+        self.K, self.PWV, self.r_R = aero._K, aero._PWV, aero._r_R
 
 
 @njit
@@ -286,8 +290,8 @@ class PinocchioBackend:
             raise ValueError(f"eb_state must be one of {EB_STATES}, got {state!r}")
         qp, vp = h.qp, h.vp
         h.split(y, h.ip, qp, vp, h.il, static)
-        aero = self.aero
-        if aero is not None and inputs.wind is None and aero._fused:
+        aero, wind = self.aero, inputs.wind
+        if aero is not None and aero._fused and (wind is None or wind.compiled is not None):
             if aero is not self._aero_bound:
                 h.bind_aero(aero)
                 self._aero_bound = aero
@@ -300,7 +304,13 @@ class PinocchioBackend:
                 u = _as_vector(u, 7, "inputs.u")
             if type(G) is not _NDARRAY or G.dtype is not _F8 or G.ndim != 1 or G.shape[0] < 5:
                 G = _as_vector(G, 5, "augmentation gains")
-            h.aero_kernel(*h.kin_views, X, u, *h.aero_consts, G, h.buf, *h.fext6)
+            if wind is None:
+                h.aero_kernel(*h.kin_views, X, u, *h.aero_consts, G, h.buf, *h.fext6)
+            else:  # AeroSource.fill_fext's fused wind path, the same call
+                h.wind_kernel(
+                    *h.kin_views, h.p_N, u, G, *h.fext6, float(t), X, h.K, *h.aero_consts,
+                    h.buf, h.PWV, h.r_R, *aero._fused_terms(wind),
+                )  # fmt: skip
         else:
             self._load_generic(t, y, mode, inputs)
         if static:
