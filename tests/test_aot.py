@@ -349,6 +349,23 @@ def test_export_takes_the_signatures_of_calls_from_python_only():
     assert rec.calls[k_outer] == 2 and len(rec.kept[k_outer]) == 2
 
 
+@needs_numba
+def test_direct_calls_are_recorded_by_the_build():
+    """``jit.direct`` (hot paths: the AOT function without its argument check) hands out the
+    kernel itself while the build's workload runs, so that those calls are recorded and the
+    kernel exported; otherwise the AOT function, or the JIT's dispatcher."""
+    rec = aot.Recorder()
+    jit.CALL_HOOK = rec
+    try:
+        f = jit.direct(_twice)
+        f(1.0)
+    finally:
+        jit.CALL_HOOK = None
+    assert f is _twice and rec.calls[jit.kernel_key(_twice.__boomdyn_kernel__)] == 1
+    g = jit.direct(_twice)  # not in the build: numba's dispatcher
+    assert g is jit.jit_dispatcher(_twice.__boomdyn_kernel__) and g(1.0) == 2.0
+
+
 def _w_callee(p, q):
     q[0] = p[0]
 

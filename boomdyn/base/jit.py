@@ -272,12 +272,36 @@ def _checked(fn, aot_fn, spec, ok=None):
     w = env[fn.__name__]
     w.__doc__, w.__qualname__, w.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
     w.__boomdyn_kernel__ = fn
+    w.__boomdyn_aot__ = aot_fn
     return w
 
 
 #: set by the AOT build (boomdyn.study.aot) while its workload runs: called as ``hook(fn, args)``
 #: for every call of a kernel from Python instead of the dispatcher (which it then calls itself)
 CALL_HOOK = None
+
+
+def direct(kernel):
+    """The callable behind ``kernel`` (a function made by :func:`njit`) without the per-call
+    argument check of the AOT build: the AOT function itself, else numba's dispatcher (which
+    dispatches on the types itself), else the plain function.
+
+    Only for a caller that passes the types the kernel is always called with from that call
+    site (its own float64 buffers, checked once), on a hot path where the check of every array
+    is a real share; a wrong dtype or dimension reads garbage from an AOT function, a float
+    for an int64 is truncated, a read-only array is written.
+
+    While the AOT build's workload runs (:data:`CALL_HOOK` set), ``kernel`` itself: its calls
+    must be recorded, or the build would not export it (and every process would import numba
+    for it).
+    """
+    if CALL_HOOK is not None:
+        return kernel
+    aot_fn = getattr(kernel, "__boomdyn_aot__", None)
+    if aot_fn is not None:
+        return aot_fn
+    fn = getattr(kernel, "__boomdyn_kernel__", kernel)
+    return jit_dispatcher(fn) if HAVE_NUMBA else fn
 
 
 def _lazy(fn):
