@@ -3,22 +3,22 @@
 The aerodynamic, dynamics and integrator kernels are written once, in plain scalar Python that
 numba compiles. Where they come from, in order:
 
-1. **an ahead-of-time (AOT) build** of exactly this source tree (``make aot``, i.e. ``python -m
-   boomdyn.study.aot``; numba's ``pycc`` turns the same kernels into an ordinary extension
-   module). Loading it costs ~1 ms and needs no numba at all; numba's JIT costs ~0.2 s of import
-   and ~0.35 s of first load from its cache (its type registries, which import scipy.linalg) in
-   every process, which was most of a short ``boomdyn run``. The build is used only when the
-   SHA-256 of every ``.py`` file of ``boomdyn`` and ``aero`` and the numba, numpy and Python
-   versions match the ones it was built and validated from (the build checks that a run gives the
-   same bytes as with the JIT); any edit falls back to 2. Each AOT function checks the dtype and
-   dimension of its array arguments at every call (an AOT function has one signature and, unlike
-   the JIT, does not check them itself) and hands any other call to the JIT;
-2. **numba's JIT** with its on-disk cache, as before (imported only when a kernel needs it when
-   an AOT build is in use);
+1. **an ahead-of-time (AOT) build** of exactly this source tree (``python -m boomdyn.study.aot``,
+   run by ``make venv``, ``make demo``, ``make test`` and ``make bench`` when missing, or ``make
+   aot``; numba's ``pycc`` turns the same kernels into an ordinary extension module). Loading it
+   costs ~1 ms and needs no numba at all; numba's JIT costs ~0.2 s of import and ~0.35 s of first
+   load from its cache (its type registries, which import scipy.linalg) in every process, which
+   was most of a short ``boomdyn run``. The build is used only when the SHA-256 of every ``.py``
+   file of ``boomdyn`` and ``aero`` and the numba, numpy and Python versions match the ones it was
+   built and validated from (:mod:`boomdyn.study.aot`); any edit falls back to 2. An AOT function
+   has one signature and, unlike the JIT, checks nothing itself (a float passed for an int64 is
+   truncated, a wrong dtype reads garbage, a wrong ndim crashes, a read-only array is written), so
+   each one is called through a check of the exact type of every argument (:func:`_checked`),
+   and any call whose types are not exactly the exported ones goes to the JIT;
+2. **numba's JIT** with its on-disk cache (imported only when a kernel first needs it);
 3. **plain Python** (``BOOMDYN_NO_NUMBA=1``, or numba not installed): same code, slower.
 
-1 is opt-in: ``BOOMDYN_AOT=1`` (``tests/test_aero.py::test_receiver_signs`` fails with it, a
-defect not yet found); ``BOOMDYN_NO_AOT=1`` skips 1 in any case (the build itself runs so).
+``BOOMDYN_NO_AOT=1`` skips 1 (the build's own workload runs so).
 """
 
 from __future__ import annotations
@@ -33,9 +33,7 @@ import types
 from pathlib import Path
 
 _NO_NUMBA = bool(os.environ.get("BOOMDYN_NO_NUMBA"))
-#: the AOT build is opt-in (``BOOMDYN_AOT=1``): one unit test (tests/test_aero.py receiver signs)
-#: still differs with it, so it is not the default until that is understood
-_NO_AOT = _NO_NUMBA or bool(os.environ.get("BOOMDYN_NO_AOT")) or not os.environ.get("BOOMDYN_AOT")
+_NO_AOT = _NO_NUMBA or bool(os.environ.get("BOOMDYN_NO_AOT"))
 
 #: every decorated kernel, key -> plain Python function (the build compiles these)
 KERNELS: dict = {}
@@ -88,31 +86,57 @@ def module_name(digest: str) -> str:
     return f"boomdyn_kernels_{digest}"
 
 
-def _load_aot():
-    """(module, specs) of the AOT build of this source tree, or (None, {})."""
-    if _NO_AOT:
-        return None, {}
+def find_build(digest: str | None = None):
+    """(module name, path of the extension module, signature table) of the validated AOT build of
+    this source tree (or of ``digest``) in :func:`cache_dir`, or None. The table (JSON, written
+    last and atomically by the build) names the module file, which no build overwrites: two
+    concurrent builds leave one complete pair."""
+    name = module_name(digest or source_hash())
+    d = cache_dir()
     try:
-        name = module_name(source_hash())
-        d = cache_dir()
-        spec_file = d / f"{name}.json"
-        if not spec_file.is_file():
-            return None, {}
-        specs = json.loads(spec_file.read_text())
-        suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
-        path = d / f"{name}{suffix}"
-        if not path.is_file() or not specs.get("validated"):
-            return None, {}
-        loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-        spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
-        mod = importlib.util.module_from_spec(spec)
-        loader.exec_module(mod)
-        return mod, specs["kernels"]
+        table = json.loads((d / f"{name}.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(table, dict) or not table.get("validated"):
+        return None
+    path = d / str(table.get("module_file", ""))
+    if path.parent != d or not path.is_file():
+        return None
+    return name, path, table
+
+
+def _load_extension(name: str, path) -> types.ModuleType:
+    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+    spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
+
+
+def _load_aot():
+    """(module, specs, C argument check or None) of the AOT build of this source tree, or
+    (None, {}, None)."""
+    if _NO_AOT:
+        return None, {}, None
+    try:
+        found = find_build()
+        if found is None:
+            return None, {}, None
+        name, path, table = found
+        mod = _load_extension(name, path)
+        ok = None
+        if table.get("checker_file"):
+            import numpy as np
+
+            chk = _load_extension("_boomdyn_argcheck", path.parent / table["checker_file"])
+            chk.setup(np.float64, np.int64, np.bool_)
+            ok = chk.ok
+        return mod, table["kernels"], ok
     except Exception:  # an unreadable or foreign build: the JIT does the same work
-        return None, {}
+        return None, {}, None
 
 
-_AOT: list = []  # [(module, specs)] once loaded
+_AOT: list = []  # [(module, specs, C check)] once loaded
 
 
 def _aot():
@@ -155,31 +179,106 @@ def jit_dispatcher(fn):
     return _DISPATCHERS[key]
 
 
-def _checked(fn, aot_fn, spec):
-    """``aot_fn`` behind a check of each array argument's dtype and ndim (generated code: one
-    ``is`` and one ``==`` per array, ~40 ns each); any other call goes to the JIT."""
+#: exported scalar type -> the Python types that numba's JIT types as exactly that
+_SCALARS = {"float64": ("float", "float64"), "int64": ("int", "int64"), "bool": ("bool", "bool_")}
+
+
+def _arg_check(i: int, item, env: dict) -> str | None:
+    """Python condition that argument ``a{i}`` is exactly of exported type ``item`` (numba's
+    ``typeof`` of it would be that type), binding its constants in ``env``; None if ``item`` is
+    not a type this check knows (the kernel then goes to the JIT).
+
+    ``item`` is ``["scalar", name]`` or ``["array", dtype, ndim, written]``: an ndarray (no
+    subclass, no list) of that dtype (any byte-order-equal descriptor) and ndim, in any memory
+    layout; if the kernel may write it (``written``, found by the build), also aligned and
+    writeable (a read-only array is a different numba type, which the JIT refuses to write)."""
+    import builtins
+
     import numpy as np
 
+    a = f"a{i}"
+    if item[0] == "scalar" and item[1] in _SCALARS:
+        py, npt = _SCALARS[item[1]]
+        env[f"_t{i}"], env[f"_u{i}"] = getattr(builtins, py), getattr(np, npt)
+        return f"(type({a}) is _t{i} or type({a}) is _u{i})"
+    if item[0] == "array" and len(item) in (3, 4):
+        try:
+            env[f"_dt{i}"] = np.dtype(item[1])
+        except TypeError:
+            return None
+        cond = (
+            f"type({a}) is _nd and ({a}.dtype is _dt{i} or {a}.dtype == _dt{i})"
+            f" and {a}.ndim == {int(item[2])}"
+        )
+        written = item[3] if len(item) == 4 else True  # an old table: assume written
+        return cond + (f" and {a}.flags.behaved" if written else "")
+    return None
+
+
+def _spec_bytes(spec) -> bytes | None:
+    """``spec`` for the C check (``boomdyn.study.aot.CHECKER_C``): kind, numpy type number, ndim,
+    written, one byte each per argument; None if it holds a type the check does not know."""
+    import numpy as np
+
+    out = bytearray()
+    for item in spec:
+        if item[0] == "scalar" and item[1] in _SCALARS:
+            out += bytes([ord({"float64": "f", "int64": "i", "bool": "b"}[item[1]]), 0, 0, 0])
+        elif item[0] == "array" and len(item) == 4:
+            try:
+                num = np.dtype(item[1]).num
+            except TypeError:
+                return None
+            if not (0 <= num < 256 and 0 <= item[2] < 256):
+                return None
+            out += bytes([ord("a"), num, item[2], bool(item[3])])
+        else:
+            return None
+    return bytes(out)
+
+
+def _checked(fn, aot_fn, spec, ok=None):
+    """``aot_fn`` behind a check that every argument is exactly of its exported type (generated
+    code), with the C check ``ok`` of the build (``boomdyn.study.aot.CHECKER_C``) or else the
+    Python conditions of :func:`_arg_check`; any other call goes to the JIT, which handles every
+    type. Per call on the 16-array aerodynamics kernel: 1.4 us with the C check, 2.3 us with the
+    Python one, against 1.2 us for the bare AOT function and 1.55 us for numba's own dispatch.
+    None if the table holds a type the check does not know."""
+    import numpy as np
+
+    code = fn.__code__
+    if code.co_argcount != len(spec) or fn.__defaults__ or code.co_kwonlyargcount:
+        return None  # defaults or keyword-only arguments: not the exported signature
+    if code.co_flags & 0xC:
+        return None  # *args, **kwargs
     args = ", ".join(f"a{i}" for i in range(len(spec)))
-    conds = [
-        f"a{i}.dtype is _dt{i} and a{i}.ndim == {s[2]}"
-        for i, s in enumerate(spec)
-        if s[0] == "array"
-    ]
-    env = {"_aot": aot_fn, "_jit": lambda: jit_dispatcher(fn)}
-    env.update({f"_dt{i}": np.dtype(s[1]) for i, s in enumerate(spec) if s[0] == "array"})
-    src = f"def {fn.__name__}({args}):\n"
-    if conds:
-        src += f"    if {' and '.join(conds)}:\n        return _aot({args})\n"
-        src += f"    return _jit()({args})\n"
+    env = {"_aot": aot_fn, "_jit": lambda: jit_dispatcher(fn), "_nd": np.ndarray}
+    call = f"return _aot({args})"
+    env["_spec"] = _spec_bytes(spec) if ok is not None else None
+    if env["_spec"] is not None:
+        env["_ok"] = ok
+        cond = f"_ok(_spec, {args})"
     else:
-        src += f"    return _aot({args})\n"
+        conds = [_arg_check(i, item, env) for i, item in enumerate(spec)]
+        if any(c is None for c in conds):
+            return None
+        cond = " and ".join(conds) or "True"
+        if any(item == ["scalar", "int64"] for item in spec):
+            # a Python int beyond int64 overflows the AOT function's conversion (the JIT: uint64)
+            call = f"try:\n            {call}\n        except OverflowError:\n            pass"
+    src = f"def {fn.__name__}({args}):\n"
+    src += f"    if {cond}:\n        {call}\n    return _jit()({args})\n"
     exec(src, env)  # noqa: S102 - generated from the build's own signature table
     w = env[fn.__name__]
     w.__doc__, w.__qualname__, w.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
     w.__boomdyn_kernel__ = fn
     w.__boomdyn_aot__ = aot_fn
     return w
+
+
+#: set by the AOT build (boomdyn.study.aot) while its workload runs: called as ``hook(fn, args)``
+#: for every call of a kernel from Python instead of the dispatcher (which it then calls itself)
+CALL_HOOK = None
 
 
 def direct(kernel):
@@ -189,8 +288,15 @@ def direct(kernel):
 
     Only for a caller that passes the types the kernel is always called with from that call
     site (its own float64 buffers, checked once), on a hot path where the check of every array
-    (~60 ns each) is a real share; a wrong dtype or dimension reads garbage from an AOT function.
+    is a real share; a wrong dtype or dimension reads garbage from an AOT function, a float
+    for an int64 is truncated, a read-only array is written.
+
+    While the AOT build's workload runs (:data:`CALL_HOOK` set), ``kernel`` itself: its calls
+    must be recorded, or the build would not export it (and every process would import numba
+    for it).
     """
+    if CALL_HOOK is not None:
+        return kernel
     aot_fn = getattr(kernel, "__boomdyn_aot__", None)
     if aot_fn is not None:
         return aot_fn
@@ -205,6 +311,8 @@ def _lazy(fn):
     dispatcher, so later calls from that module go to numba directly."""
 
     def call(*args):
+        if CALL_HOOK is not None:  # the build records the calls from Python; no rebinding
+            return CALL_HOOK(fn, args)
         disp = jit_dispatcher(fn)
         mod = sys.modules.get(fn.__module__)
         if mod is not None and getattr(mod, fn.__name__, None) is call:
@@ -229,10 +337,13 @@ def njit(fn):
     KERNELS[kernel_key(fn)] = fn
     if not HAVE_NUMBA:
         return fn
-    mod, specs = _aot()
+    mod, specs, ok = _aot()
     key = kernel_key(fn)
     if mod is None:
         return _lazy(fn)
-    if key in specs:
-        return _checked(fn, getattr(mod, export_name(key)), specs[key])
+    aot_fn = getattr(mod, export_name(key), None)
+    if key in specs and aot_fn is not None:
+        w = _checked(fn, aot_fn, specs[key], ok)
+        if w is not None:
+            return w
     return _lazy(fn)
