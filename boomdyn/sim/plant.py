@@ -117,6 +117,77 @@ class _HotPath:
         self.K, self.PWV, self.r_R = aero._K, aero._PWV, aero._r_R
 
 
+def _make_rhs(be: PinocchioBackend):
+    """The Pinocchio backend's right-hand side as a closure over everything it reads (the
+    model, data, views, buffers, Pinocchio's functions, the kernels of :class:`_HotPath`): a
+    local read where an attribute lookup costs ~20 ns, at every call of a run."""
+    h, model = be._hot, be.model
+    M, D, il, ip, perm, qp, vp = h.M, h.D, h.il, h.ip, h.perm, h.qp, h.vp
+    tau, zero6, fext, Minv, ddq = h.tau, h.zero6, h.fext, h.Minv, h.ddq
+    fk, aba, minv = h.fk, h.aba, h.minv
+    split, assemble, assemble_static = h.split, h.assemble, h.assemble_static
+    R_fb, w_fb, R_r, vN_r, w_r = h.kin_views
+    p_N, (f1, f2, f3) = h.p_N, h.fext6
+    bound = aero_k = wind_k = X = buf = PB = xg = wg = PR = K = PWV = r_R = None
+
+    def bind(aero) -> None:
+        nonlocal bound, aero_k, wind_k, X, buf, PB, xg, wg, PR, K, PWV, r_R
+        h.bind_aero(aero)
+        aero_k, wind_k, X, buf, K, PWV, r_R = (
+            h.aero_kernel,
+            h.wind_kernel,
+            h.X,
+            h.buf,
+            h.K,
+            h.PWV,
+            h.r_R,
+        )
+        (PB, xg, wg, PR), bound = h.aero_consts, aero
+
+    def rhs(t, y, mode, inputs, dy) -> float:
+        be.calls += 1
+        if type(y) is not _NDARRAY or y.dtype is not _F8 or y.ndim != 1 or y.shape[0] < 12:
+            y = _as_state(y)
+        state = mode[0]
+        static = state == "static"
+        if not static and state != "moving":
+            raise ValueError(f"eb_state must be one of {EB_STATES}, got {state!r}")
+        split(y, ip, qp, vp, il, static)
+        aero, wind = be.aero, inputs.wind
+        if aero is not None and aero._fused and (wind is None or wind.compiled is not None):
+            if aero is not bound:
+                bind(aero)
+            fk(M, D, qp, vp)
+            G, u = inputs.augmentation, inputs.u
+            X[0], X[1] = qp[il], vp[il]
+            if G is None:
+                G = aero.receiver.G
+            if type(u) is not _NDARRAY or u.dtype is not _F8 or u.ndim != 1 or u.shape[0] < 7:
+                u = _as_vector(u, 7, "inputs.u")
+            if type(G) is not _NDARRAY or G.dtype is not _F8 or G.ndim != 1 or G.shape[0] < 5:
+                G = _as_vector(G, 5, "augmentation gains")
+            if wind is None:
+                aero_k(R_fb, w_fb, R_r, vN_r, w_r, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3)
+            else:  # AeroSource.fill_fext's fused wind path, the same call
+                wind_k(
+                    R_fb, w_fb, R_r, vN_r, w_r, p_N, u, G, f1, f2, f3, float(t), X, K, PB, xg,
+                    wg, PR, buf, PWV, r_R, *aero._fused_terms(wind),
+                )  # fmt: skip
+        else:
+            be._load_generic(t, y, mode, inputs)
+        if static:
+            aba(M, D, qp, vp, zero6, fext)
+            minv(M, D, qp)
+            return -assemble_static(y, ddq, Minv, perm, il, dy)
+        fr = model.friction
+        tau[il] = tau_l = -mode[1] * fr.F0 - fr.Fk * vp[il]  # paper Eq. 14
+        aba(M, D, qp, vp, tau, fext)
+        assemble(y, ddq, perm, False, dy)
+        return -tau_l
+
+    return rhs
+
+
 @njit
 def _assemble_dy(y, a, perm, static, dy):
     """dy = [v, qdd] in public order from Pinocchio-order accelerations a."""
@@ -250,7 +321,7 @@ class PinocchioBackend:
         self._qp, self._vp = np.zeros(6), np.zeros(6)
         self.calls = 0
         self._hot = _HotPath(model, self._qp, self._vp)
-        self._aero_bound = None
+        self.rhs = _make_rhs(self)
 
     def _load(self, t, y, mode, inputs):
         """Put the state into Pinocchio (Pinocchio order, v_l = 0 when static), run forward
@@ -280,49 +351,9 @@ class PinocchioBackend:
         """dy = [v, qdd] (public order) at (t, y); returns F12x [N] (= -Q_l: the force on the EB
         along x_B, the joint axis being -x_B): the holding force if static, the friction if
         moving. The same calls and numbers as :meth:`_load` and ``CoupledModel._accelerations``,
-        with the per-call lookups and argument checks done once (:class:`_HotPath`)."""
-        self.calls += 1
-        h, state = self._hot, mode[0]
-        if type(y) is not _NDARRAY or y.dtype is not _F8 or y.ndim != 1 or y.shape[0] < 12:
-            y = _as_state(y)
-        static = state == "static"
-        if not static and state != "moving":
-            raise ValueError(f"eb_state must be one of {EB_STATES}, got {state!r}")
-        qp, vp = h.qp, h.vp
-        h.split(y, h.ip, qp, vp, h.il, static)
-        aero, wind = self.aero, inputs.wind
-        if aero is not None and aero._fused and (wind is None or wind.compiled is not None):
-            if aero is not self._aero_bound:
-                h.bind_aero(aero)
-                self._aero_bound = aero
-            h.fk(h.M, h.D, qp, vp)
-            X, G, u = h.X, inputs.augmentation, inputs.u
-            X[0], X[1] = qp[h.il], vp[h.il]
-            if G is None:
-                G = aero.receiver.G
-            if type(u) is not _NDARRAY or u.dtype is not _F8 or u.ndim != 1 or u.shape[0] < 7:
-                u = _as_vector(u, 7, "inputs.u")
-            if type(G) is not _NDARRAY or G.dtype is not _F8 or G.ndim != 1 or G.shape[0] < 5:
-                G = _as_vector(G, 5, "augmentation gains")
-            if wind is None:
-                h.aero_kernel(*h.kin_views, X, u, *h.aero_consts, G, h.buf, *h.fext6)
-            else:  # AeroSource.fill_fext's fused wind path, the same call
-                h.wind_kernel(
-                    *h.kin_views, h.p_N, u, G, *h.fext6, float(t), X, h.K, *h.aero_consts,
-                    h.buf, h.PWV, h.r_R, *aero._fused_terms(wind),
-                )  # fmt: skip
-        else:
-            self._load_generic(t, y, mode, inputs)
-        if static:
-            h.aba(h.M, h.D, qp, vp, h.zero6, h.fext)
-            h.minv(h.M, h.D, qp)
-            return -h.assemble_static(y, h.ddq, h.Minv, h.perm, h.il, dy)
-        fr = self.model.friction
-        tau = h.tau
-        tau[h.il] = tau_l = -mode[1] * fr.F0 - fr.Fk * vp[h.il]  # paper Eq. 14
-        h.aba(h.M, h.D, qp, vp, tau, h.fext)
-        h.assemble(y, h.ddq, h.perm, False, dy)
-        return -tau_l
+        with the per-call lookups and argument checks done once (:func:`_make_rhs`; the
+        instance's ``rhs`` is that function)."""
+        return self.rhs(t, y, mode, inputs, dy)
 
     def _load_generic(self, t, y, mode, inputs) -> None:
         """:meth:`_load` after the state is split: forward kinematics and the applied wrenches of
