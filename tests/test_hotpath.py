@@ -155,3 +155,62 @@ def test_rhs_in_wind_is_the_generic_path(sys_trim):
         f1 = _generic_rhs(be, t, y, mode, inp, d1)
         f2 = be.rhs(t, y, mode, inp, d2)
         assert np.array_equal(d1, d2) and f1 == f2, mode
+
+
+def test_a_subclass_overriding_rhs_is_called(sys_trim):
+    """The closure stands in for PinocchioBackend.rhs only where that method is not overridden:
+    a subclass's (or a patched class's) rhs is the one called, and super() reaches the fast
+    path with the same numbers."""
+    from boomdyn.sim.plant import PinocchioBackend
+
+    s, tr = sys_trim
+    calls = []
+
+    class Counting(PinocchioBackend):
+        def rhs(self, t, y, mode, inputs, dy):
+            calls.append(t)
+            return super().rhs(t, y, mode, inputs, dy)
+
+    mine = Counting(s.model, s.plant.aero)
+    d1, d2 = np.empty(12), np.empty(12)
+    f1 = mine.rhs(0.5, tr.y0, ("static", 0.0), tr.inputs, d1)
+    f2 = s.plant.impl.rhs(0.5, tr.y0, ("static", 0.0), tr.inputs, d2)
+    assert calls == [0.5] and f1 == f2 and np.array_equal(d1, d2)
+
+
+def test_a_run_writes_an_unchanged_file_once(tmp_path, monkeypatch):
+    """``boomdyn run`` refreshes summary.json after each case (finished work on disk at once)
+    but writes trim.json, which does not change, once, and nothing again at the end when no
+    text changed; the files are those of a run that rewrote everything."""
+    from boomdyn.cli import main
+    from boomdyn.study import runner
+
+    scen = tmp_path / "two.toml"
+    scen.write_text(
+        'name = "two"\ntitle = "t"\nhorizon_s = 0.1\n'
+        '[[cases]]\nname = "a"\ndisplacement_m = [0.0, 0.0, -0.1]\n'
+        '[[cases]]\nname = "b"\ndisplacement_m = [0.0, 0.0, 0.1]\n'
+    )
+    writes = []
+    orig = runner.atomic_write_text
+
+    def counting(path, text):
+        writes.append(path.name)
+        orig(path, text)
+
+    monkeypatch.setattr(runner, "atomic_write_text", counting)
+    assert main(["run", str(scen), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    assert writes.count("trim.json") == 1 and writes.count("summary.json") == 2, writes
+    monkeypatch.setattr(runner, "atomic_write_text", orig)
+    ref = tmp_path / "ref"
+    srun = runner.run_scenario(*_system_trim_for(scen))
+    runner.write_scenario(srun, ref, plots=False)
+    for name in ("summary.json", "trim.json", "a.csv", "b.csv"):
+        assert (tmp_path / "o" / name).read_bytes() == (ref / name).read_bytes(), name
+
+
+def _system_trim_for(scen_path):
+    from boomdyn.study.scenario import load_scenario
+
+    s = System.build()
+    return s, load_scenario(scen_path), trim(s)

@@ -321,7 +321,9 @@ class PinocchioBackend:
         self._qp, self._vp = np.zeros(6), np.zeros(6)
         self.calls = 0
         self._hot = _HotPath(model, self._qp, self._vp)
-        self.rhs = _make_rhs(self)
+        self._rhs = _make_rhs(self)
+        if type(self).rhs is _BACKEND_RHS:  # not overridden (a subclass, a test's fault): the
+            self.rhs = self._rhs  # closure itself, without the method call around it
 
     def _load(self, t, y, mode, inputs):
         """Put the state into Pinocchio (Pinocchio order, v_l = 0 when static), run forward
@@ -351,9 +353,9 @@ class PinocchioBackend:
         """dy = [v, qdd] (public order) at (t, y); returns F12x [N] (= -Q_l: the force on the EB
         along x_B, the joint axis being -x_B): the holding force if static, the friction if
         moving. The same calls and numbers as :meth:`_load` and ``CoupledModel._accelerations``,
-        with the per-call lookups and argument checks done once (:func:`_make_rhs`; the
-        instance's ``rhs`` is that function)."""
-        return self.rhs(t, y, mode, inputs, dy)
+        with the per-call lookups and argument checks done once (:func:`_make_rhs`; unless a
+        subclass overrides this method, the instance's ``rhs`` is that function itself)."""
+        return self._rhs(t, y, mode, inputs, dy)
 
     def _load_generic(self, t, y, mode, inputs) -> None:
         """:meth:`_load` after the state is split: forward kinematics and the applied wrenches of
@@ -414,6 +416,9 @@ class PinocchioBackend:
                 continue
             out(*views, k, nl, f12x, p)
         return ok
+
+
+_BACKEND_RHS = PinocchioBackend.rhs
 
 
 class KaneBackend:

@@ -121,19 +121,20 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt):
         write_scenario,
     )
 
-    written = []
+    done, texts = [], {}  # the finished cases; the texts of the files refreshed after each
 
     def progress(scenario, k, run):
         print_progress(scenario, k, run)
-        written.append(run)
+        done.append(run)
         write_case(run, out)  # a finished case is on disk at once, its CSV written once
-        write_scenario(ScenarioRun(scenario, tr, list(written)), out, plots=False, csvs=False)
+        srun = ScenarioRun(scenario, tr, list(done))
+        write_scenario(srun, out, plots=False, csvs=False, written=texts)
 
     try:
         srun = run_scenario(
             system, scen, tr, progress=progress, alas=alas, live=live.callback if live else None
         )
-        write_scenario(srun, out, plots=not no_plots, fmt=fmt, csvs=False)
+        write_scenario(srun, out, plots=not no_plots, fmt=fmt, csvs=False, written=texts)
         if live is not None and sys.stdin.isatty():
             print("run finished; the viewer stays open: Ctrl-C to close it", file=sys.stderr)
             try:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from boomdyn.analysis.trim import TrimResult, trim
-from boomdyn.base.io import atomic_write_json, atomic_write_text
+from boomdyn.base.io import atomic_write_text, json_text
 from boomdyn.sim.augmentation import default_controllers
 from boomdyn.sim.disturbance import disturbed_state
 from boomdyn.sim.plant import Inputs
@@ -270,23 +270,36 @@ def write_case(run: CaseRun, out_dir: Path) -> None:
 
 
 def write_scenario(
-    srun: ScenarioRun, out_dir: Path, plots: bool = True, fmt: str = "png", csvs: bool = True
+    srun: ScenarioRun,
+    out_dir: Path,
+    plots: bool = True,
+    fmt: str = "png",
+    csvs: bool = True,
+    written: dict | None = None,
 ) -> None:
     """DIR/<case>.csv for each case (unless ``csvs`` is false: written by :func:`write_case` as
     each case ended), DIR/summary.json (a list of cases), DIR/trim.json and DIR/<scenario>.<fmt>
-    (png, svg or pdf: boomdyn.study.plots); every file written atomically."""
+    (png, svg or pdf: boomdyn.study.plots); every file written atomically. ``written``: the
+    texts this run last wrote, by path (a run refreshing its files after each case passes one
+    dict): a file whose text has not changed since is not written again."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if csvs:
         for run in srun.runs:
             write_case(run, out_dir)
     rows = summary(srun)
-    atomic_write_json(out_dir / "summary.json", rows)
+    files = {out_dir / "summary.json": json_text(rows), out_dir / "trim.json": None}
     cases = [run.case for run in srun.runs]
     if not all(c.environment.still for c in cases):  # still-air scenarios keep their files
-        atomic_write_text(out_dir / "summary.md", summary_table(srun.scenario.title, rows, cases))
-    atomic_write_json(out_dir / "trim.json", srun.trim.to_dict())
+        files[out_dir / "summary.md"] = summary_table(srun.scenario.title, rows, cases)
+    files[out_dir / "trim.json"] = json_text(srun.trim.to_dict())
     if srun.trim_wake is not None:
-        atomic_write_json(out_dir / "trim_wake.json", srun.trim_wake.to_dict())
+        files[out_dir / "trim_wake.json"] = json_text(srun.trim_wake.to_dict())
+    for path, text in files.items():
+        if written is not None and written.get(path) == text and path.is_file():
+            continue
+        atomic_write_text(path, text)
+        if written is not None:
+            written[path] = text
     if plots:
         from boomdyn.study.plots import plot_scenario  # matplotlib only when a plot is drawn
 
