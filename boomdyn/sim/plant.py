@@ -329,15 +329,9 @@ class PinocchioBackend:
         """Put the state into Pinocchio (Pinocchio order, v_l = 0 when static), run forward
         kinematics and fill the applied wrenches; returns the reused (qp, vp) buffers."""
         m = self.model
-        qp, vp = self._qp, self._vp
-        _split(y, m.ip_q, qp, vp, m.il, mode[0] == "static")
-        if self.aero is not None:
-            pin.forwardKinematics(m.model, m.data, qp, vp)
-            self.aero.fill_fext(m, qp[m.il], vp[m.il], inputs, t)
-        else:
-            kin = m._kinematics(qp, vp)
-            m._set_fext_T(self.applied(t, kin, inputs) if self.applied is not None else None)
-        return qp, vp
+        _split(y, m.ip_q, self._qp, self._vp, m.il, mode[0] == "static")
+        self._load_generic(t, y, mode, inputs)
+        return self._qp, self._vp
 
     def evaluate(self, t, y, mode, inputs) -> DynamicsOutput:
         self.calls += 1
