@@ -588,3 +588,47 @@ def test_build_validates_and_runs_without_numba(tmp_path):
         [sys.executable, "-m", "boomdyn.study.aot", "--auto"], env=env, capture_output=True
     )
     assert q.returncode == 0 and q.stderr == b""
+
+
+def test_recorded_calls_stay_small():
+    """A call with large arrays (the fused wind kernel's turbulence table, ~17 MB) is kept only
+    as its kernel's first: the calls file of a build stays a few MB, not 200 MB."""
+    import numpy as np
+
+    from boomdyn.base import jit
+    from boomdyn.numerics import integrators  # noqa: F401 - defines the kernel used
+    from boomdyn.study import aot
+
+    rec = aot.Recorder()
+    big = np.zeros(aot.LARGE_CALL_BYTES // 8 + 1)
+    small = np.zeros(3)
+    fn = jit.KERNELS["boomdyn.numerics.integrators:all_finite"]
+    for _ in range(64):
+        rec(fn, (big,))
+    for _ in range(64):
+        rec(fn, (small,))
+    kept = rec.kept[jit.kernel_key(fn)]  # calls 1 (big: the first), 128 (small); 2..64 big
+    assert [k[0].nbytes for k in kept] == [big.nbytes, small.nbytes]
+    rec2 = aot.Recorder()
+    for _ in range(8):
+        rec2(fn, (small,))
+    assert len(rec2.kept[jit.kernel_key(fn)]) == 4  # calls 1, 2, 4, 8
+
+
+def test_prune_keeps_the_newest_builds(tmp_path):
+    """Builds of other source trees beyond the newest KEEP_BUILDS are removed, table first,
+    with every file of theirs; the current tree's build is never among them."""
+    import os
+
+    from boomdyn.study import aot
+
+    names = [f"boomdyn_kernels_{i:016x}" for i in range(7)]
+    for k, n in enumerate(names):
+        for f in (f"{n}.json", f"{n}-1-ab.cpython-311.so", f"{n}-1-ab.cpython-311.so.calls.pkl"):
+            (tmp_path / f).write_text("x")
+            os.utime(tmp_path / f, (1000 + k, 1000 + k))
+    current = names[0]  # the oldest, yet the one in use: kept
+    removed = aot.prune(tmp_path, current, keep=3)
+    assert sorted(removed) == sorted(names[1:4])
+    left = {p.name.split(".")[0].split("-")[0] for p in tmp_path.iterdir()}
+    assert left == {names[0], *names[4:]}

@@ -117,10 +117,23 @@ def arg_spec(x):
     return None
 
 
+#: a recorded call whose arrays hold more than this is kept only as a kernel's first [bytes]
+#: (the fused wind kernel's turbulence table is ~17 MB: twelve copies made a 200 MB calls file)
+LARGE_CALL_BYTES = 1 << 20
+
+
+def _nbytes(args) -> int:
+    import numpy as np
+
+    return sum(a.nbytes for a in args if isinstance(a, np.ndarray))
+
+
 class Recorder:
     """:data:`boomdyn.base.jit.CALL_HOOK` of the build: per kernel key, the set of argument
     signatures it was called with from Python, its number of calls and copies of the arguments
-    of its 1st, 2nd, 4th, 8th, ... call (at most ``samples``)."""
+    of its 1st, 2nd, 4th, 8th, ... call (at most ``samples``; a call with more than
+    :data:`LARGE_CALL_BYTES` of arrays only if it is the kernel's first kept, so the calls file
+    stays small: a few MB)."""
 
     def __init__(self, samples: int = 12):
         self.samples = samples
@@ -138,7 +151,8 @@ class Recorder:
         n = self.calls[key] = self.calls.get(key, 0) + 1
         kept = self.kept.setdefault(key, [])
         if n & (n - 1) == 0 and len(kept) < self.samples:
-            kept.append(copy.deepcopy(args))
+            if not kept or _nbytes(args) <= LARGE_CALL_BYTES:
+                kept.append(copy.deepcopy(args))
         return jit.jit_dispatcher(fn)(*args)
 
 
@@ -482,7 +496,38 @@ def _install(tmp: Path, name: str, table: dict) -> Path:
                 old.unlink()
         except OSError:
             pass
+    prune(dest, name)
     return so
+
+
+#: builds of other source trees kept in the cache folder (the newest; e.g. a few checkouts)
+KEEP_BUILDS = 4
+
+
+def prune(dest: Path, current: str, keep: int = KEEP_BUILDS) -> list:
+    """Remove the builds of other source trees beyond the ``keep`` newest (by their table's
+    time): the cache folder stays bounded however often the sources change. A build's table goes
+    first (the build is then unusable, as if never made), then the files it names and that
+    tree's leftovers; a process loading one at that moment falls back to the JIT. Returns the
+    removed builds' names."""
+    tables = []
+    for t in dest.glob("boomdyn_kernels_*.json"):
+        try:
+            tables.append((t.stat().st_mtime, t))
+        except OSError:
+            pass
+    old = [t for _, t in sorted(tables, reverse=True) if t.stem != current][keep:]
+    for t in old:
+        try:
+            t.unlink()
+        except OSError:
+            continue
+        for f in dest.glob(f"{t.stem}*"):
+            try:
+                f.unlink()
+            except OSError:
+                pass
+    return [t.stem for t in old]
 
 
 def build(verbose: bool = True) -> Path | None:
