@@ -214,3 +214,54 @@ def _system_trim_for(scen_path):
 
     s = System.build()
     return s, load_scenario(scen_path), trim(s)
+
+
+def test_rhs_output_of_any_kind(sys_trim):
+    """``dy`` of another dtype, a list or a strided view gets the same numbers; a read-only or
+    short one is refused with numpy's error (the unchecked kernels never see it: a float32
+    buffer used to crash the process)."""
+    s, tr = sys_trim
+    be = s.plant.impl
+    ref = np.empty(12)
+    f = be.rhs(0.0, tr.y0, ("moving", 1.0), tr.inputs, ref)
+    for dy in (np.zeros(12, np.float32), [0.0] * 12, np.zeros(24)[::2]):
+        assert be.rhs(0.0, tr.y0, ("moving", 1.0), tr.inputs, dy) == f
+        assert np.array_equal(np.asarray(dy, float), ref.astype(np.asarray(dy).dtype))
+    ro = np.zeros(12)
+    ro.flags.writeable = False
+    with pytest.raises(ValueError):
+        be.rhs(0.0, tr.y0, ("moving", 1.0), tr.inputs, ro)
+    assert not ro.any()
+    with pytest.raises(ValueError):
+        be.rhs(0.0, tr.y0, ("moving", 1.0), tr.inputs, np.zeros(6))
+
+
+def test_a_new_receiver_or_an_overriding_source_is_seen(sys_trim):
+    """The fast path binds the aerodynamic source's arrays; a receiver model replaced after the
+    first call, or a source whose class overrides fill_fext, gives the general path's numbers."""
+    from dataclasses import replace
+
+    from aero.receiver import StabilityDerivativeReceiver
+    from boomdyn.sim.aerosource import AeroSource
+
+    s = System.build()  # its own: the aerodynamics are changed here
+    tr = trim(s)
+    be = s.plant.impl
+    y, mode = tr.y0, ("moving", 1.0)
+    be.rhs(0.0, y, mode, tr.inputs, np.empty(12))  # bound to the first receiver
+    cfg = s.config
+    ra = replace(cfg.receiver_aero, CL0=2.0 * cfg.receiver_aero.CL0)
+    be.aero.receiver = StabilityDerivativeReceiver(ra, cfg.augmentation)
+    d1, d2 = np.empty(12), np.empty(12)
+    assert be.rhs(0.0, y, mode, tr.inputs, d1) == _generic_rhs(be, 0.0, y, mode, tr.inputs, d2)
+    assert np.array_equal(d1, d2)
+
+    class Pushed(AeroSource):
+        def fill_fext(self, model, l, u6, inputs, t=0.0):
+            super().fill_fext(model, l, u6, inputs, t)
+            model.v_fext6[2][2] += 5e3
+
+    be.aero.__class__ = Pushed
+    be.rhs(0.0, y, mode, tr.inputs, d1)
+    out = be.evaluate(0.0, y, mode, tr.inputs)
+    assert np.array_equal(d1[6:], out.qdd)

@@ -77,6 +77,15 @@ def _as_state(y) -> np.ndarray:
     return y
 
 
+def _into(rhs, t, y, mode, inputs, dy) -> float:
+    """``rhs`` into a float64 buffer, then copied into ``dy`` (another dtype, a list, a view:
+    converted on assignment; too short or read-only: the assignment's error)."""
+    buf = np.empty(12)
+    f = rhs(t, y, mode, inputs, buf)
+    dy[:12] = buf
+    return f
+
+
 def _as_vector(x, n: int, what: str) -> np.ndarray:
     """``x`` as a float64 vector of at least ``n`` entries (a kernel reads its first ``n``)."""
     x = np.ascontiguousarray(x, dtype=float)
@@ -128,10 +137,17 @@ def _make_rhs(be: PinocchioBackend):
     split, assemble, assemble_static = h.split, h.assemble, h.assemble_static
     R_fb, w_fb, R_r, vN_r, w_r = h.kin_views
     p_N, (f1, f2, f3) = h.p_N, h.fext6
-    bound = aero_k = wind_k = X = buf = PB = xg = wg = PR = K = PWV = r_R = None
+    bound = bound_cls = aero_k = wind_k = X = buf = PB = xg = wg = PR = K = PWV = r_R = None
+    fast = False
 
-    def bind(aero) -> None:
-        nonlocal bound, aero_k, wind_k, X, buf, PB, xg, wg, PR, K, PWV, r_R
+    def bind(aero) -> bool:
+        """Bind ``aero``'s kernels and arrays; True if the fast path may stand in for its
+        ``fill_fext`` (not overridden by its class)."""
+        nonlocal bound, bound_cls, fast, aero_k, wind_k, X, buf, PB, xg, wg, PR, K, PWV, r_R
+        from boomdyn.sim.aerosource import AeroSource
+
+        bound, bound_cls = aero, type(aero)
+        fast = bound_cls.fill_fext is AeroSource.fill_fext
         h.bind_aero(aero)
         aero_k, wind_k, X, buf, K, PWV, r_R = (
             h.aero_kernel,
@@ -142,9 +158,18 @@ def _make_rhs(be: PinocchioBackend):
             h.PWV,
             h.r_R,
         )
-        (PB, xg, wg, PR), bound = h.aero_consts, aero
+        PB, xg, wg, PR = h.aero_consts
+        return fast
 
     def rhs(t, y, mode, inputs, dy) -> float:
+        if (
+            type(dy) is not _NDARRAY
+            or dy.dtype is not _F8
+            or dy.ndim != 1
+            or dy.shape[0] < 12
+            or not dy.flags.writeable
+        ):
+            return _into(rhs, t, y, mode, inputs, dy)
         be.calls += 1
         if type(y) is not _NDARRAY or y.dtype is not _F8 or y.ndim != 1 or y.shape[0] < 12:
             y = _as_state(y)
@@ -154,9 +179,18 @@ def _make_rhs(be: PinocchioBackend):
             raise ValueError(f"eb_state must be one of {EB_STATES}, got {state!r}")
         split(y, ip, qp, vp, il, static)
         aero, wind = be.aero, inputs.wind
-        if aero is not None and aero._fused and (wind is None or wind.compiled is not None):
-            if aero is not bound:
-                bind(aero)
+        if aero is None or not aero._fused or (wind is not None and wind.compiled is None):
+            on_fast = False
+        elif (
+            aero is bound
+            and type(aero) is bound_cls
+            and aero.boom.P is PB
+            and aero.receiver.P is PR
+        ):
+            on_fast = fast
+        else:  # another source, class, boom or receiver than the one bound: bind it
+            on_fast = bind(aero)
+        if on_fast:
             fk(M, D, qp, vp)
             G, u = inputs.augmentation, inputs.u
             X[0], X[1] = qp[il], vp[il]
@@ -395,7 +429,14 @@ class PinocchioBackend:
         by one compiled call. Counts no plant calls (the caller restores the count). Returns a
         bool (n,) array, False where the dynamics raised (those rows are left for the caller)."""
         m, h = self.model, self._hot
-        u, rhs, rnea, dy = inputs.u, self.rhs, pin.rnea, np.empty(12)
+        n = len(t)
+        for a, shape in ((nl, (n, 3)), (f12x, (n,)), (p, (n, 3))):
+            if type(a) is not _NDARRAY or a.dtype is not _F8 or a.shape != shape:
+                raise ValueError(f"loads_at: outputs must be float64 arrays {shape}")
+            if not (a.flags.c_contiguous and a.flags.writeable):
+                raise ValueError("loads_at: outputs must be writeable C-contiguous arrays")
+        # the backend's own dynamics (not an overriding rhs: the loads need its accelerations)
+        u, rhs, rnea, dy = inputs.u, self._rhs, pin.rnea, np.empty(12)
         M, D, qp, vp, a, fext = h.M, h.D, h.qp, h.vp, h.ddq, h.fext
         out = direct(_sample_out)
         views = (m.v_R_eb, m.v_R_r, m.v_f_r, m.v_f_eb, m.v_p_r, m.geometry.p_NR_R)
