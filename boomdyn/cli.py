@@ -15,7 +15,12 @@ import sys
 import textwrap
 from pathlib import Path
 
-import numpy as np
+# one BLAS thread: boomdyn's matrices are 12 x 12 at most (OpenBLAS stays single-threaded on
+# them anyway), and a process with one OS thread can fork boomdyn run's figure child
+# (boomdyn.study.plotfork); a user's own setting wins
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402 - after the BLAS setting
 
 from boomdyn.base.errors import BoomdynError, ConfigError, SolverError, TrimError
 from boomdyn.base.io import json_text

@@ -75,6 +75,19 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else child_path(Path("out"), scen.name)
     check_writable_dir(out, "--out")
     check_free_space(out, csv_bytes(scen), "--out", f"the CSVs of {scen.name}")
+    child = None
+    if not args.no_plots:  # matplotlib imported by a forked child while the cases run
+        from boomdyn.study.plotfork import FigureChild
+
+        child = FigureChild.start()
+    try:
+        return _cmd_run(args, scen, out, child)
+    finally:
+        if child is not None:
+            child.close()
+
+
+def _cmd_run(args, scen, out, child) -> int:
     system = _build(args, args.backend)
     alas = None
     if args.alas:
@@ -97,7 +110,7 @@ def cmd_run(args) -> int:
     with OutputFolder(out, "boomdyn run", scen.name) as folder:
         print(f"boomdyn run {scen.name}: {len(scen.cases)} cases -> {out}/", file=sys.stderr)
         _say_removed(folder)
-        srun = _run_into(out, system, scen, tr, alas, live, args.no_plots, args.format)
+        srun = _run_into(out, system, scen, tr, alas, live, args.no_plots, args.format, child)
     failed = [r.case.name for r in srun.runs if r.result.status == "failed"]
     return 1 if failed else 0
 
@@ -111,8 +124,9 @@ def _say_removed(folder) -> None:
         )
 
 
-def _run_into(out, system, scen, tr, alas, live, no_plots, fmt):
-    """Run the scenario's cases, each case's files on disk as soon as it ends."""
+def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None):
+    """Run the scenario's cases, each case's files on disk as soon as it ends (the figure
+    drawn by ``child``, a :class:`~boomdyn.study.plotfork.FigureChild`, if given)."""
     from boomdyn.study.runner import (
         ScenarioRun,
         print_progress,
@@ -134,7 +148,9 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt):
         srun = run_scenario(
             system, scen, tr, progress=progress, alas=alas, live=live.callback if live else None
         )
-        write_scenario(srun, out, plots=not no_plots, fmt=fmt, csvs=False, written=texts)
+        write_scenario(
+            srun, out, plots=not no_plots, fmt=fmt, csvs=False, written=texts, figure=child
+        )
         if live is not None and sys.stdin.isatty():
             print("run finished; the viewer stays open: Ctrl-C to close it", file=sys.stderr)
             try:

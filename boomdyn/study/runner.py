@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from boomdyn.analysis.trim import TrimResult, trim
-from boomdyn.base.io import atomic_write_text, json_text
+from boomdyn.base.io import atomic_write_text, atomic_writer, json_text
 from boomdyn.sim.augmentation import default_controllers
 from boomdyn.sim.disturbance import disturbed_state
 from boomdyn.sim.plant import Inputs
@@ -276,12 +276,15 @@ def write_scenario(
     fmt: str = "png",
     csvs: bool = True,
     written: dict | None = None,
+    figure=None,
 ) -> None:
     """DIR/<case>.csv for each case (unless ``csvs`` is false: written by :func:`write_case` as
     each case ended), DIR/summary.json (a list of cases), DIR/trim.json and DIR/<scenario>.<fmt>
     (png, svg or pdf: boomdyn.study.plots); every file written atomically. ``written``: the
     texts this run last wrote, by path (a run refreshing its files after each case passes one
-    dict): a file whose text has not changed since is not written again."""
+    dict): a file whose text has not changed since is not written again. ``figure``: a
+    :class:`~boomdyn.study.plotfork.FigureChild` that draws the figure (else, or if it fails,
+    it is drawn here: the same bytes)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if csvs:
         for run in srun.runs:
@@ -301,6 +304,12 @@ def write_scenario(
         if written is not None:
             written[path] = text
     if plots:
-        from boomdyn.study.plots import plot_scenario  # matplotlib only when a plot is drawn
+        from boomdyn.study.plots import figure_data, plot_scenario  # matplotlib only here
 
-        plot_scenario(srun, child_path(out_dir, srun.scenario.name, f".{fmt}"), fmt)
+        path = child_path(out_dir, srun.scenario.name, f".{fmt}")
+        blob = figure.figure_bytes(figure_data(srun), fmt) if figure is not None else None
+        if blob is None:
+            plot_scenario(srun, path, fmt)
+        else:
+            with atomic_writer(path, binary=True) as fh:
+                fh.write(blob)
