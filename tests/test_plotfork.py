@@ -95,3 +95,24 @@ def test_a_terminated_run_leaves_no_child(tmp_path):
         except OSError:
             continue
     assert not mine, mine
+
+
+def test_a_child_that_never_reads_cannot_block_the_parent():
+    """A child stuck before it reads (here: stopped by SIGSTOP) leaves the parent's write of a
+    figure larger than a pipe's buffer to time out: None, the parent draws."""
+    code = """
+import os, signal, time
+import numpy as np
+from boomdyn.study import plots
+from boomdyn.study.plotfork import FigureChild
+t = np.linspace(0.0, 1.0, 200_000)  # ~3 MB of data: more than a pipe holds
+cur = plots.CaseCurves(name="a", t=t, columns={"fz_N": np.sin(t)}, events=())
+data = plots.FigureData(title="t", plot=("fz_N",), cases=(cur,))
+c = FigureChild.start(); os.kill(c.pid, signal.SIGSTOP)
+t0 = time.monotonic(); got = c.figure_bytes(data, "png", timeout=1.0); dt = time.monotonic() - t0
+c.close()
+print(got is None, dt < 5.0)
+"""
+    p = _py(code)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.split() == ["True", "True"], p.stdout

@@ -54,10 +54,16 @@ def _read_exact(fd: int, n: int, deadline: float) -> bytes | None:
     return bytes(out)
 
 
-def _write_all(fd: int, data: bytes) -> None:
+def _write_all(fd: int, data: bytes, deadline: float = float("inf")) -> bool:
+    """Write ``data`` to the pipe ``fd`` before ``deadline`` (time.monotonic); False if the
+    reader takes none of it in time (a child stuck before it reads cannot block the parent)."""
     view = memoryview(data)
     while view:
-        view = view[os.write(fd, view) :]
+        left = deadline - time.monotonic()
+        if left <= 0 or not select.select([], [fd], [], min(left, 3600.0))[1]:
+            return False
+        view = view[os.write(fd, view[: select.PIPE_BUF]) :]  # never blocks once writable
+    return True
 
 
 def _child(r_data: int, w_answer: int) -> None:
@@ -119,12 +125,13 @@ class FigureChild:
     def figure_bytes(self, data, fmt: str, timeout: float = TIMEOUT_S) -> bytes | None:
         """The file of the figure of ``data`` (a FigureData) in ``fmt``, drawn by the child;
         None if the child does not deliver it within ``timeout`` seconds."""
+        deadline = time.monotonic() + timeout
         try:
             blob = pickle.dumps((data, fmt), protocol=pickle.HIGHEST_PROTOCOL)
-            _write_all(self.w_data, _HEADER.pack(len(blob)) + blob)
+            if not _write_all(self.w_data, _HEADER.pack(len(blob)) + blob, deadline):
+                return None
         except OSError:  # the child is gone (a broken pipe)
             return None
-        deadline = time.monotonic() + timeout
         head = _read_exact(self.r_answer, _HEADER.size, deadline)
         if head is None:
             return None
