@@ -147,20 +147,26 @@ def test_page_shows_time_loads_and_eb_state(result_csv, tmp_path, capsys):
     fx, fy, fz [kN, 2 decimals] and EB state, read from the CSV independently."""
     page = tmp_path / "run.html"
     assert view(capsys, result_csv, "--html", page)[0] == 0
-    dom = _chromium(["--virtual-time-budget=1500", "--dump-dom"], page.as_uri(), tmp_path, "dom")
-    m = re.search(r'id="boomdyn-hud-values">(.*?)</span>', dom, re.S)
-    assert m, "no on-screen values"
-    text = m.group(1)
-    got = re.fullmatch(
-        r"t =\s+([\d.]+) s\nfx =\s+(-?[\d.]+) kN\nfy =\s+(-?[\d.]+) kN\nfz =\s+(-?[\d.]+) kN\n"
-        r"EB (static|moving) \((stuck|sliding)\)",
-        text,
-    )
-    assert got, text
-    t = float(got.group(1))
-    # the animation played (t left 0) and the panel followed it; how far it got within the
-    # virtual-time budget depends on the machine's load (0.16 s seen at load 6), so no lower bound
-    assert 0.0 < t <= 2.0, text
+    # the animation must have played (t left 0) and the panel followed it; how far it gets in a
+    # virtual-time budget depends on the machine's load (0.16 s seen at load 6, 0 s once: the
+    # scene not yet loaded), so a page still at t = 0 is loaded again with a longer budget
+    for budget_ms in (1500, 5000, 15000):
+        dom = _chromium(
+            [f"--virtual-time-budget={budget_ms}", "--dump-dom"], page.as_uri(), tmp_path, "dom"
+        )
+        m = re.search(r'id="boomdyn-hud-values">(.*?)</span>', dom, re.S)
+        assert m, "no on-screen values"
+        text = m.group(1)
+        got = re.fullmatch(
+            r"t =\s+([\d.]+) s\nfx =\s+(-?[\d.]+) kN\nfy =\s+(-?[\d.]+) kN\n"
+            r"fz =\s+(-?[\d.]+) kN\nEB (static|moving) \((stuck|sliding)\)",
+            text,
+        )
+        assert got, text
+        t = float(got.group(1))
+        if t > 0.0:
+            break
+    assert 0.0 < t <= budget_ms / 1e3 + 0.5, text  # never ahead of the browser's clock
     rows = _rows(result_csv)
     k = int(np.argmin([abs(float(r["t_s"]) - t) for r in rows]))
     assert abs(float(rows[k]["t_s"]) - t) < 0.006  # the shown time is a sample's (2 decimals)
