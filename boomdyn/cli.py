@@ -74,6 +74,21 @@ def _condition_overrides(args, system):
     return flight, rp
 
 
+def _trimmed_at_condition(args, command: str):
+    """(system at the command line's flight condition and receiver position, its trim), or
+    (system, None) after one line on stderr if the trim failed."""
+    from boomdyn.analysis.trim import trim
+
+    system = _system(args)
+    flight, rp = _condition_overrides(args, system)
+    _check_override_reachable(system, flight, rp)
+    tr = trim(system, flight, rp)
+    if not tr.success:
+        print(f"boomdyn {command}: {tr.message}", file=sys.stderr)
+        return system, None
+    return system.with_condition(flight, rp), tr
+
+
 def _check_override_reachable(system, flight, rp):
     from dataclasses import replace
 
@@ -129,16 +144,10 @@ def cmd_trim(args) -> int:
 
 def cmd_modes(args) -> int:
     from boomdyn.analysis.modes import analyze, classify_coupled
-    from boomdyn.analysis.trim import trim
 
-    system = _system(args)
-    flight, rp = _condition_overrides(args, system)
-    _check_override_reachable(system, flight, rp)
-    tr = trim(system, flight, rp)
-    if not tr.success:
-        print(f"boomdyn modes: {tr.message}", file=sys.stderr)
+    system, tr = _trimmed_at_condition(args, "modes")
+    if tr is None:
         return 1
-    system = system.with_condition(flight, rp)
     if args.receiver_control is not None:
         from boomdyn.control.receiver_control import linearize
 
@@ -189,20 +198,14 @@ def _parent_made(path) -> Path:
 
 
 def cmd_linearize(args) -> int:
-    from boomdyn.analysis.trim import trim
     from boomdyn.base.io import atomic_writer
     from boomdyn.control.receiver_control import linearize
 
     for path, flag in ((args.npz, "--npz"), (args.mat, "--mat"), (args.bode, "--bode")):
         _check_output_file(path, flag)
-    system = _system(args)
-    flight, rp = _condition_overrides(args, system)
-    _check_override_reachable(system, flight, rp)
-    tr = trim(system, flight, rp)
-    if not tr.success:
-        print(f"boomdyn linearize: {tr.message}", file=sys.stderr)
+    system, tr = _trimmed_at_condition(args, "linearize")
+    if tr is None:
         return 1
-    system = system.with_condition(flight, rp)
     lm = linearize(system, tr, args.eb_state, args.receiver_control)
     if args.npz:
         with atomic_writer(_parent_made(args.npz), binary=True) as fh:

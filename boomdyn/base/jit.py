@@ -281,6 +281,22 @@ def _checked(fn, aot_fn, spec, ok=None):
 CALL_HOOK = None
 
 
+def float_array(x, n: int, ndim: int = 1, what: str = "values"):
+    """``x`` itself if it is a float64 ndarray of ``ndim`` dimensions with at least ``n``
+    entries along each, else ``x`` converted to a C-contiguous one (ValueError naming ``what``
+    if it cannot be): the check of a value from outside before a :func:`direct` kernel reads
+    it."""
+    import numpy as np
+
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == ndim:
+        if all(k >= n for k in x.shape):
+            return x
+    x = np.ascontiguousarray(x, dtype=float)
+    if x.ndim != ndim or any(k < n for k in x.shape):
+        raise ValueError(f"{what} must be {ndim}-d with {n} entries, got shape {x.shape}")
+    return x
+
+
 def direct(kernel):
     """The callable behind ``kernel`` (a function made by :func:`njit`) without the per-call
     argument check of the AOT build: the AOT function itself, else numba's dispatcher (which

@@ -18,7 +18,7 @@ from aero.boom import BoomAerodynamics, boom_kernel, boom_kernel_wind
 from aero.receiver import StabilityDerivativeReceiver, receiver_kernel
 from aero.turbulence import wind_kernel_into
 from aero.wake import segments_kernel
-from boomdyn.base.jit import direct, njit
+from boomdyn.base.jit import direct, float_array, njit
 from boomdyn.base.params import Config
 from boomdyn.dynamics.coupled import BodyKinematics
 from boomdyn.dynamics.model import Geometry
@@ -195,17 +195,6 @@ def _coupled_kernel_fused(
 _NDARRAY, _F8 = np.ndarray, np.dtype(float)
 
 
-def _float_vector(x, n: int, ndim: int = 1):
-    """``x`` itself if it is a float64 array of ``ndim`` dimensions (n entries along each), else
-    it converted to one (a kernel called without its argument check reads it)."""
-    if type(x) is _NDARRAY and x.dtype is _F8 and x.ndim == ndim and x.shape[0] >= n:
-        return x
-    x = np.ascontiguousarray(x, dtype=float)
-    if x.ndim != ndim or any(k < n for k in x.shape):
-        raise ValueError(f"expected {ndim}-d float values of size {n}, got shape {x.shape}")
-    return x
-
-
 class AeroSource:
     """Aerodynamic wrenches on fixed boom, extension boom and receiver.
 
@@ -298,10 +287,10 @@ class AeroSource:
     def _wrenches_local_wind(self, kin: BodyKinematics, inputs, t):
         """The wind path from body kinematics (Kane backend): the same kernel as fill_fext."""
         f = [np.zeros(6) for _ in range(3)]
-        w_R = _float_vector(kin.omega_TR_R, 3)
-        vN_R = _float_vector(kin.v_TR_R - np.cross(w_R, self.p_NR_R), 3)
-        R_TB, R_TR = _float_vector(kin.R_TB, 3, 2), _float_vector(kin.R_TR, 3, 2)
-        w_B, p_TR = _float_vector(kin.omega_TB_B, 3), _float_vector(kin.p_TR_T, 3)
+        w_R = float_array(kin.omega_TR_R, 3)
+        vN_R = float_array(kin.v_TR_R - np.cross(w_R, self.p_NR_R), 3)
+        R_TB, R_TR = float_array(kin.R_TB, 3, 2), float_array(kin.R_TR, 3, 2)
+        w_B, p_TR = float_array(kin.omega_TB_B, 3), float_array(kin.p_TR_T, 3)
         self._kernel_wind(R_TB, w_B, R_TR, vN_R, w_R, p_TR, kin.l, kin.u6, inputs, t, f)
         return tuple((v[:3], v[3:]) for v in f)
 
@@ -354,9 +343,9 @@ class AeroSource:
         kernel = self._fused_kernel or self._bind_fused()
         u = inputs.u
         if type(u) is not _NDARRAY or u.dtype is not _F8 or u.ndim != 1 or u.shape[0] < 7:
-            u = _float_vector(u, 7)
+            u = float_array(u, 7)
         if type(G) is not _NDARRAY or G.dtype is not _F8 or G.ndim != 1 or G.shape[0] < 5:
-            G = _float_vector(G, 5)
+            G = float_array(G, 5)
         kernel(
             R_TB, w_B, R_TR, vN_R, w_R, p_N, u, G, f[0], f[1], f[2], float(t), self._X, self._K,
             b.P, b.xg, b.wg, r.P, self._buf, self._PWV, self._r_R, *self._fused_terms(field),

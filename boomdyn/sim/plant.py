@@ -17,8 +17,14 @@ from collections.abc import Mapping
 import numpy as np
 import pinocchio as pin
 
-from boomdyn.base.jit import direct, njit
-from boomdyn.dynamics.coupled import EB_STATES, BodyKinematics, CoupledModel, DynamicsOutput
+from boomdyn.base.jit import direct, float_array, njit
+from boomdyn.dynamics.coupled import (
+    EB_STATES,
+    BodyKinematics,
+    CoupledModel,
+    DynamicsOutput,
+    _static_combine,
+)
 from boomdyn.dynamics.kinematics import I_L, receiver_pose_T
 from boomdyn.sim.protocols import CHANNELS
 
@@ -35,18 +41,11 @@ def _split(y, ip, qp, vp, il, static):
 
 @njit
 def _assemble_static(y, a, Minv, perm, il, dy):
-    """l locked: ``CoupledModel``'s ``_static_combine`` on a (the holding force tau_l [N] so that
-    a_l = 0, from the upper triangle of Minv) and then :func:`_assemble_dy` (static) in one call,
-    the same operations in the same order. Returns tau_l."""
-    tau_l = -a[il] / Minv[il, il]
-    for i in range(a.shape[0]):
-        a[i] += tau_l * (Minv[i, il] if i <= il else Minv[il, i])
-    a[il] = 0.0
-    for i in range(6):
-        dy[i] = y[6 + i]
-        dy[6 + i] = a[perm[i]]
-    dy[2] = 0.0
-    dy[8] = 0.0
+    """l locked: ``coupled._static_combine`` on a (the holding force tau_l [N] so that a_l = 0,
+    from the upper triangle of Minv), then :func:`_assemble_dy` (static), in one call. Returns
+    tau_l."""
+    tau_l = _static_combine(a, Minv, il)
+    _assemble_dy(y, a, perm, True, dy)
     return tau_l
 
 
@@ -84,14 +83,6 @@ def _into(rhs, t, y, mode, inputs, dy) -> float:
     f = rhs(t, y, mode, inputs, buf)
     dy[:12] = buf
     return f
-
-
-def _as_vector(x, n: int, what: str) -> np.ndarray:
-    """``x`` as a float64 vector of at least ``n`` entries (a kernel reads its first ``n``)."""
-    x = np.ascontiguousarray(x, dtype=float)
-    if x.ndim != 1 or x.shape[0] < n:
-        raise ValueError(f"{what} must have {n} entries, got shape {x.shape}")
-    return x
 
 
 class _HotPath:
@@ -197,9 +188,9 @@ def _make_rhs(be: PinocchioBackend):
             if G is None:
                 G = aero.receiver.G
             if type(u) is not _NDARRAY or u.dtype is not _F8 or u.ndim != 1 or u.shape[0] < 7:
-                u = _as_vector(u, 7, "inputs.u")
+                u = float_array(u, 7, what="inputs.u")
             if type(G) is not _NDARRAY or G.dtype is not _F8 or G.ndim != 1 or G.shape[0] < 5:
-                G = _as_vector(G, 5, "augmentation gains")
+                G = float_array(G, 5, what="augmentation gains")
             if wind is None:
                 aero_k(R_fb, w_fb, R_r, vN_r, w_r, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3)
             else:  # AeroSource.fill_fext's fused wind path, the same call

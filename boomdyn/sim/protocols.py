@@ -143,6 +143,18 @@ class WindSource(Protocol):
         coordinate X is at p_T.x = X - V t."""
 
 
+class AddingWindSource:
+    """Base of a wind source that adds its wind in place (``add_wind_T(t, p_T, out)``, the
+    simulator's hot path): :meth:`wind_T` of :class:`WindSource` from it."""
+
+    def wind_T(self, t: float, p_T: np.ndarray) -> np.ndarray:
+        """Air velocity [m/s] in S_T at points ``p_T`` (n, 3) [m], time ``t`` [s]."""
+        p = np.ascontiguousarray(p_T, dtype=float)
+        out = np.zeros_like(p)
+        self.add_wind_T(t, p, out)
+        return out
+
+
 @dataclass(frozen=True)
 class ChannelLimit:
     """Position and rate limits of one channel: ``lo <= value <= hi``, ``|rate| <= rate``."""

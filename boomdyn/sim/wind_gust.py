@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from aero.gust import DiscreteGust, gust_kernel
+from boomdyn.sim.protocols import AddingWindSource
 
 
-class GustWind:
+class GustWind(AddingWindSource):
     """A :class:`~boomdyn.sim.protocols.WindSource`: one discrete gust at flight speed ``V``
     [m/s]. :meth:`reaching` places the gust's front at a point at a given time."""
 
@@ -24,13 +25,6 @@ class GustWind:
         (its start in the air coordinate is X0 = x_T + V t0); ``gust``: amplitude, length,
         direction_T, shape of :class:`aero.gust.DiscreteGust`."""
         return cls(DiscreteGust(start=x_T + V * t0, **gust), V)
-
-    def wind_T(self, t: float, p_T: np.ndarray) -> np.ndarray:
-        """Air velocity [m/s] in S_T at points ``p_T`` (n, 3) [m], time ``t`` [s]."""
-        p = np.ascontiguousarray(p_T, dtype=float)
-        out = np.zeros_like(p)
-        self.add_wind_T(t, p, out)
-        return out
 
     def add_wind_T(self, t: float, p_T: np.ndarray, out: np.ndarray) -> None:
         """``out += wind_T(t, p_T)`` in place (C-contiguous float arrays; the hot path)."""

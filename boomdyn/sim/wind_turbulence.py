@@ -10,12 +10,13 @@ from __future__ import annotations
 import numpy as np
 
 from aero import turbulence as tb
+from boomdyn.sim.protocols import AddingWindSource
 
 #: margin of air on either side of the sampled points [m] (the boom and receiver span ~40 m)
 X_MARGIN = 1000.0
 
 
-class TurbulenceWind:
+class TurbulenceWind(AddingWindSource):
     """A :class:`~boomdyn.sim.protocols.WindSource` of frozen turbulence.
 
     Parameters
@@ -52,13 +53,6 @@ class TurbulenceWind:
         length = V * duration_s + 2.0 * X_MARGIN - x_min
         field = tb.frozen_field(params, seed, length, span, x0=x_min - X_MARGIN)
         return cls(field, V)
-
-    def wind_T(self, t: float, p_T: np.ndarray) -> np.ndarray:
-        """Air velocity [m/s] in S_T at points ``p_T`` (n, 3) [m], time ``t`` [s]."""
-        p = np.ascontiguousarray(p_T, dtype=float)
-        out = np.zeros_like(p)
-        self.add_wind_T(t, p, out)
-        return out
 
     def add_wind_T(self, t: float, p_T: np.ndarray, out: np.ndarray) -> None:
         """``out += wind_T(t, p_T)`` in place (C-contiguous float arrays; the hot path)."""

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from aero import wake as wk
+from boomdyn.sim.protocols import AddingWindSource
 
 
-class WakeWind:
+class WakeWind(AddingWindSource):
     """A :class:`~boomdyn.sim.protocols.WindSource`: the induced velocity of the tanker's vortex
     system (a function of place only: the wake moves with the tanker)."""
 
@@ -22,13 +23,6 @@ class WakeWind:
         """The KC-135R-class wake at density ``rho`` [kg/m^3] and speed ``V`` [m/s]; ``wing``
         overrides fields of :class:`aero.wake.TankerWing`."""
         return cls(wk.vortex_system(wk.TankerWing(**wing), rho, V, model))
-
-    def wind_T(self, t: float, p_T: np.ndarray) -> np.ndarray:
-        """Air velocity [m/s] in S_T at points ``p_T`` (n, 3) [m] (``t`` unused)."""
-        p = np.ascontiguousarray(p_T, dtype=float)
-        out = np.zeros_like(p)
-        self.add_wind_T(t, p, out)
-        return out
 
     def add_wind_T(self, t: float, p_T: np.ndarray, out: np.ndarray) -> None:
         """``out += wind_T(t, p_T)`` in place (C-contiguous float arrays; the hot path)."""
