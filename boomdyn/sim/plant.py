@@ -50,9 +50,9 @@ def _assemble_static(y, a, Minv, perm, il, dy):
 
 
 @njit
-def _sample_out(R_TB, R_TR, F23_R, f12_B, p_N, p_NR_R, k, nl, f12x, p):
+def _sample_out(R_TB, R_TR, F23_R, f12_B, p_TN_T, p_NR_R, k, nl, f12x, p):
     """Row k of the sample loads after an RNEA: nozzle load ``-R_TB^T R_TR F23_R`` in S_B (as
-    ``coupled._loads_kernel``), F12x, and the receiver centre of mass ``p_N + R_TR p_NR_R``."""
+    ``coupled._loads_kernel``), F12x, and the receiver centre of mass ``p_TN_T + R_TR p_NR_R``."""
     for i in range(3):
         acc = 0.0
         for j in range(3):
@@ -62,7 +62,7 @@ def _sample_out(R_TB, R_TR, F23_R, f12_B, p_N, p_NR_R, k, nl, f12x, p):
     f12x[k] = f12_B[0]
     x, y, z = p_NR_R[0], p_NR_R[1], p_NR_R[2]
     for i in range(3):
-        p[k, i] = p_N[i] + (R_TR[i, 0] * x + R_TR[i, 1] * y + R_TR[i, 2] * z)
+        p[k, i] = p_TN_T[i] + (R_TR[i, 0] * x + R_TR[i, 1] * y + R_TR[i, 2] * z)
 
 
 _NDARRAY, _F8 = np.ndarray, np.dtype(float)
@@ -100,7 +100,7 @@ class _HotPath:
         self.split, self.assemble = direct(_split), direct(_assemble_dy)
         self.assemble_static = direct(_assemble_static)
         self.kin_views = (m.v_R_fb, m.v_w_fb, m.v_R_r, m.v_vN_r, m.v_w_r)
-        self.p_N = m.v_p_r
+        self.p_TN_T = m.v_p_r  # nozzle from the tanker origin, S_T [m]
         self.fext6 = tuple(m.v_fext6)
 
     def bind_aero(self, aero) -> None:
@@ -126,8 +126,8 @@ def _make_rhs(be: PinocchioBackend):
     tau, zero6, fext, Minv, ddq = h.tau, h.zero6, h.fext, h.Minv, h.ddq
     fk, aba, minv = h.fk, h.aba, h.minv
     split, assemble, assemble_static = h.split, h.assemble, h.assemble_static
-    R_fb, w_fb, R_r, vN_r, w_r = h.kin_views
-    p_N, (f1, f2, f3) = h.p_N, h.fext6
+    R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R = h.kin_views
+    p_TN_T, (f1, f2, f3) = h.p_TN_T, h.fext6
     bound = bound_cls = aero_k = wind_k = X = buf = PB = xg = wg = PR = K = PWV = r_R = None
     fast = False
 
@@ -192,11 +192,14 @@ def _make_rhs(be: PinocchioBackend):
             if type(G) is not _NDARRAY or G.dtype is not _F8 or G.ndim != 1 or G.shape[0] < 5:
                 G = float_array(G, 5, what="augmentation gains")
             if wind is None:
-                aero_k(R_fb, w_fb, R_r, vN_r, w_r, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3)
+                aero_k(
+                    R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G, buf,
+                    f1, f2, f3,
+                )  # fmt: skip
             else:  # AeroSource.fill_fext's fused wind path, the same call
                 wind_k(
-                    R_fb, w_fb, R_r, vN_r, w_r, p_N, u, G, f1, f2, f3, float(t), X, K, PB, xg,
-                    wg, PR, buf, PWV, r_R, *aero._fused_terms(wind),
+                    R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, p_TN_T, u, G, f1, f2, f3,
+                    float(t), X, K, PB, xg, wg, PR, buf, PWV, r_R, *aero._fused_terms(wind),
                 )  # fmt: skip
         else:
             be._load_generic(t, y, mode, inputs)
