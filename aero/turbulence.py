@@ -236,10 +236,14 @@ def frozen_field(
         raise ValueError(f"cutoff wavelength {cutoff_wavelength!r} m: expected 2 ... 1000 m")
     dx = cutoff_wavelength / 16.0
     n = record_knots(length_m, max(params.L_u, params.L_w), dx)
-    k = np.arange(n // 2 + 1)
-    O = 2.0 * math.pi * k / (n * dx)
+    nk = n // 2 + 1  # rfft bins k = 0 ... n/2
     dO = 2.0 * math.pi / (n * dx)
-    keep = (k > 0) & (k < n // 2) & (O <= 2.0 * math.pi / cutoff_wavelength)
+    # the bins kept, k = 1 ... k_hi (about n/16 of them: 16 knots per cutoff wavelength); every
+    # other coefficient is zero, so only these are computed (the same numbers, element by element)
+    k = np.arange(1, nk)
+    O = 2.0 * math.pi * k / (n * dx)
+    k_hi = int(np.count_nonzero((k < n // 2) & (O <= 2.0 * math.pi / cutoff_wavelength)))
+    k, O = k[:k_hi], O[:k_hi]
     streams = np.random.SeedSequence(int(seed)).spawn(4)
     phis = (
         spectrum("u", O, params.sigma_u, params.L_u, params.model),
@@ -247,14 +251,20 @@ def frozen_field(
         spectrum("w", O, params.sigma_w, params.L_w, params.model),
         roll_spectrum(O, params.sigma_w, params.L_w, span),
     )
-    Z = np.zeros((6, k.size), complex)
+    Z = np.zeros((6, nk), complex)
+    Zk = Z[:, 1 : 1 + k_hi]
     for i, (ss, phi) in enumerate(zip(streams, phis, strict=True)):
-        ab = np.random.default_rng(ss).standard_normal((2, k.size))
-        Z[i] = np.where(keep, 0.5 * (ab[0] - 1j * ab[1]) * np.sqrt(phi * dO), 0.0)
+        # a_k, b_k: the stream's first nk and next nk normals (a (2, nk) draw), of which the
+        # kept bins' are drawn; the draws after b's last kept bin are never used
+        rng = np.random.default_rng(ss)
+        a = rng.standard_normal(nk)[1 : 1 + k_hi]
+        b = rng.standard_normal(1 + k_hi)[1:]
+        Zk[i] = 0.5 * (a - 1j * b) * np.sqrt(phi * dO)
     iO = 1j * O
-    Z[4] = -Z[2] * iO / (1.0 + 4.0 * span / math.pi * iO)  # q_g = -dw/dx, lagged
-    Z[5] = Z[1] * iO / (1.0 + 3.0 * span / math.pi * iO)  # r_g = dv/dx, lagged
-    coef = np.fft.irfft(Z / quintic_symbol(2.0 * math.pi * k / n), n=n, axis=1, norm="forward")
+    Zk[4] = -Zk[2] * iO / (1.0 + 4.0 * span / math.pi * iO)  # q_g = -dw/dx, lagged
+    Zk[5] = Zk[1] * iO / (1.0 + 3.0 * span / math.pi * iO)  # r_g = dv/dx, lagged
+    Zk /= quintic_symbol(2.0 * math.pi * k / n)
+    coef = np.fft.irfft(Z, n=n, axis=1, norm="forward")
     return FrozenField(
         params, int(seed), float(span), float(x0), dx, np.ascontiguousarray(coef), cutoff_wavelength
     )

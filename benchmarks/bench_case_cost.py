@@ -30,6 +30,7 @@ import pinocchio as pin
 from boomdyn.analysis.trim import trim
 from boomdyn.base import jit
 from boomdyn.sim.system import System
+from boomdyn.sim.wind_turbulence import _RECORDS
 from boomdyn.study.runner import run_case
 from boomdyn.study.scenario import load_scenario
 
@@ -94,6 +95,9 @@ def campaign_samples(n=4, rounds=3) -> list:
     best = {}
     for _ in range(rounds):
         for i, values in items:
+            # as in a worker, which meets each sample's air once: synthesised for its first arm,
+            # reused by the second (boomdyn.sim.wind_turbulence), never kept from a past round
+            _RECORDS.clear()
             t0 = time.process_time()
             rows = mc.run_sample(ctx, i, values)
             dt = time.process_time() - t0

@@ -175,3 +175,48 @@ def test_pitch_gust_sigma_and_sign(hour_record):
     X = -37.0 + V * t
     dwdx = f.sample(X + 0.5)[:, 2] - f.sample(X - 0.5)[:, 2]
     assert np.corrcoef(s[:, 4], -dwdx)[0, 1] > 0.3
+
+
+def _record_as_written(params, seed, length_m, span, cutoff):
+    """The synthesis of :func:`tb.frozen_field`'s docstring written out plainly over every rfft
+    bin (each stream's (2, n/2 + 1) normals, the spectra at every bin, zero outside the kept
+    band): the reference for the faster synthesis, which computes only the kept bins."""
+    dx = cutoff / 16.0
+    n = tb.record_knots(length_m, max(params.L_u, params.L_w), dx)
+    k = np.arange(n // 2 + 1)
+    O = 2.0 * math.pi * k / (n * dx)
+    dO = 2.0 * math.pi / (n * dx)
+    keep = (k > 0) & (k < n // 2) & (O <= 2.0 * math.pi / cutoff)
+    streams = np.random.SeedSequence(int(seed)).spawn(4)
+    phis = [tb.spectrum(c, O, s, L, params.model) for c, s, L in (
+        ("u", params.sigma_u, params.L_u), ("v", params.sigma_v, params.L_v),
+        ("w", params.sigma_w, params.L_w))]  # fmt: skip
+    phis.append(tb.roll_spectrum(O, params.sigma_w, params.L_w, span))
+    Z = np.zeros((6, k.size), complex)
+    for i, (ss, phi) in enumerate(zip(streams, phis, strict=True)):
+        ab = np.random.default_rng(ss).standard_normal((2, k.size))
+        Z[i] = np.where(keep, 0.5 * (ab[0] - 1j * ab[1]) * np.sqrt(phi * dO), 0.0)
+    iO = 1j * O
+    Z[4] = -Z[2] * iO / (1.0 + 4.0 * span / math.pi * iO)
+    Z[5] = Z[1] * iO / (1.0 + 3.0 * span / math.pi * iO)
+    return np.fft.irfft(Z / tb.quintic_symbol(2.0 * math.pi * k / n), n=n, axis=1, norm="forward")
+
+
+def test_synthesis_of_kept_bins_only_gives_the_plain_records_bits():
+    """frozen_field computes only the bins below the cutoff (about 1/8 of them) and draws only
+    the normals they use: bit for bit the record of the plain formula, for levels, models,
+    cutoffs (2 m to 1000 m: from most bins kept to a handful), lengths and spans drawn at
+    random."""
+    rng = np.random.default_rng(20261215)
+    for trial in range(12):
+        p = tb.turbulence_parameters(
+            ("light", "moderate", "severe")[trial % 3],
+            float(rng.uniform(100.0, 12000.0)),
+            ("dryden", "von_karman")[trial % 2],
+        )
+        cut = float(rng.choice([2.0, 3.3, 10.0, 37.0, 250.0, 1000.0]))
+        length, span = float(rng.uniform(10.0, 6000.0)), float(rng.uniform(5.0, 60.0))
+        seed = int(rng.integers(0, 2**40))
+        got = tb.frozen_field(p, seed, length, span, cutoff_wavelength=cut).coef
+        want = _record_as_written(p, seed, length, span, cut)
+        assert got.shape == want.shape and got.tobytes() == want.tobytes(), (trial, cut)

@@ -7,6 +7,9 @@ integrator's steps; the rolling gust p_g enters as the spanwise gradient w += p_
 
 from __future__ import annotations
 
+import dataclasses
+from collections import OrderedDict
+
 import numpy as np
 
 from aero import turbulence as tb
@@ -14,6 +17,31 @@ from boomdyn.sim.protocols import AddingWindSource
 
 #: margin of air on either side of the sampled points [m] (the boom and receiver span ~40 m)
 X_MARGIN = 1000.0
+
+#: bytes of turbulence records kept for reuse in this process (a campaign's arms fly the same
+#: air one after the other; a record is ~12.6 MB for a 60 s run at the default 10 m cutoff and
+#: ~530 m scale lengths); a record larger than this is not kept
+RECORDS_MAX_BYTES = 64 << 20
+_RECORDS: OrderedDict = OrderedDict()
+
+
+def _record(params, seed: int, length: float, span: float, x0: float) -> tb.FrozenField:
+    """``tb.frozen_field(params, seed, length, span, x0=x0)``, synthesised once for the same
+    arguments while the record is among the newest :data:`RECORDS_MAX_BYTES` of records (the
+    synthesis is deterministic: a repeat would give the same bits). Each caller gets its own
+    copy of the coefficients, so that a source changed in place cannot change another's air."""
+    key = (params, int(seed), float(length), float(span), float(x0))
+    field = _RECORDS.get(key)
+    if field is not None:
+        _RECORDS.move_to_end(key)
+        return dataclasses.replace(field, coef=field.coef.copy())
+    field = tb.frozen_field(params, seed, length, span, x0=x0)
+    if field.coef.nbytes > RECORDS_MAX_BYTES:
+        return field
+    _RECORDS[key] = field
+    while sum(f.coef.nbytes for f in _RECORDS.values()) > RECORDS_MAX_BYTES:
+        _RECORDS.popitem(last=False)
+    return dataclasses.replace(field, coef=field.coef.copy())
 
 
 class TurbulenceWind(AddingWindSource):
@@ -51,8 +79,7 @@ class TurbulenceWind(AddingWindSource):
         X_MARGIN to V duration_s + X_MARGIN without repeating."""
         params = tb.turbulence_parameters(level, altitude_m, model, sigma_m_s)
         length = V * duration_s + 2.0 * X_MARGIN - x_min
-        field = tb.frozen_field(params, seed, length, span, x0=x_min - X_MARGIN)
-        return cls(field, V)
+        return cls(_record(params, seed, length, span, x_min - X_MARGIN), V)
 
     def add_wind_T(self, t: float, p_T: np.ndarray, out: np.ndarray) -> None:
         """``out += wind_T(t, p_T)`` in place (C-contiguous float arrays; the hot path)."""
