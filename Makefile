@@ -3,15 +3,20 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEV_STAMP := $(VENV)/.installed-dev
-# the kernels compiled ahead of time for this source tree (boomdyn/study/aot.py), if no valid build
-# of it exists (~20 s; a failed build prints one line and numba's JIT is used)
 # the project's bytecode, compiled once: an editable install leaves none, and where
 # PYTHONDONTWRITEBYTECODE is set every process would compile ~60 modules again (~0.1 s CPU)
 BYTECODE := $(BIN)/python -m compileall -q boomdyn aero viewer > /dev/null
-AOT_AUTO := $(BYTECODE) && $(BIN)/python -m boomdyn.study.aot --auto
+# Pinocchio's C++ for the compiled stage and sample loops (boomdyn/base/native.py): built
+# first, as the kernel build links it (~100 s of g++ when missing; without a compiler or Eigen's
+# headers one line says so and the Python loops are used)
+NATIVE_AUTO := $(BIN)/python -m boomdyn.base.native --auto
+# the kernels compiled ahead of time for this source tree (boomdyn/study/aot.py), if no valid build
+# of it exists (~20 s; a failed build prints one line and numba's JIT is used)
+AOT_AUTO := $(BYTECODE) && $(NATIVE_AUTO) && $(BIN)/python -m boomdyn.study.aot --auto
 # the tests that run again on numba's JIT (BOOMDYN_NO_AOT=1) after the suite ran on the AOT build
 JIT_TESTS := tests/test_aot.py tests/test_aero.py tests/test_integrators.py tests/test_dynamics.py \
-	tests/test_simulate.py tests/test_wind_fused.py tests/test_wake.py tests/test_turbulence.py
+	tests/test_simulate.py tests/test_wind_fused.py tests/test_wake.py tests/test_turbulence.py \
+	tests/test_compiled.py
 
 .PHONY: venv test test-slow demo bench aot lint format clean
 
@@ -49,6 +54,7 @@ demo: $(STAMP)
 # rebuild the AOT kernels unconditionally (fails if the build does not validate); a process then
 # starts without numba (~0.55 s CPU less); any source edit makes a build stale until rebuilt
 aot: $(STAMP)
+	$(NATIVE_AUTO)
 	$(BIN)/python -m boomdyn.study.aot
 
 bench: $(DEV_STAMP)

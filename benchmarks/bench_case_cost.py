@@ -11,10 +11,13 @@ interleaved rounds) and split into what it must do:
   interpolated, so that they are exact at every sample);
 - the rest: the stepper, the guards and event search, the sampled controllers, the result.
 
-It prints the bare costs of those calls (each in a tight loop: the floor, with hot caches), the
-floor of a case (N_rhs and N_s times the calls each must make, nothing else), and the measured
-case, all as ratios to a bare ``pin.aba`` (with external forces) -- the unit of the issue's
-"per case <= 5x (RHS calls x pin.aba)" bar.
+It prints the bare costs of those calls (each in a tight loop from Python, with hot caches), the
+"floor" of a case (N_rhs and N_s times the calls each must make from Python, nothing else), and
+the measured case, all as ratios to a bare ``pin.aba`` (with external forces) -- the unit of the
+issue's "per case <= 5x (RHS calls x pin.aba)" bar. Each case and campaign sample is measured
+with the compiled stage and sample loops (:mod:`boomdyn.sim.compiled`, which call Pinocchio's
+C++ from compiled code and so go below that floor) and, interleaved in the same rounds, with
+boomdyn's Python loops.
 
 Run: ``.venv/bin/python benchmarks/bench_case_cost.py`` (part of ``make bench``).
 """
@@ -29,12 +32,14 @@ import pinocchio as pin
 
 from boomdyn.analysis.trim import trim
 from boomdyn.base import jit
+from boomdyn.sim import compiled
 from boomdyn.sim.system import System
 from boomdyn.sim.wind_turbulence import _RECORDS
 from boomdyn.study.runner import run_case
 from boomdyn.study.scenario import load_scenario
 
 CASES = (("fig5b", None), ("fig4", "static"))
+COMPILED = compiled.available()
 
 
 def best_us(fn, number=5000, rounds=7) -> float:
@@ -64,21 +69,31 @@ def bare_calls(s, tr) -> dict:
     }
 
 
+def loops(on: bool) -> None:
+    """The compiled stage and sample loops (boomdyn.sim.compiled) on, or the Python loops."""
+    compiled._AVAILABLE[:] = [on and COMPILED]
+
+
 def case_times(s, tr, rounds=7) -> list:
-    """(name, best CPU time [s], rhs calls, samples, static share of samples) per case."""
+    """(name, best CPU time [s] with the compiled loops, with the Python loops, rhs calls,
+    samples, static share of samples) per case, the two interleaved."""
     items = []
     for name, only in CASES:
         sc = load_scenario(name)
         items += [(sc, c) for c in sc.cases if only is None or c.name == only]
     best = {}
     for _ in range(rounds):
-        for sc, c in items:
-            t0 = time.process_time()
-            r = run_case(s, tr, sc, c).result
-            dt = time.process_time() - t0
-            k = f"{sc.name}/{c.name}"
-            static = float(np.mean(r.eb_state == "static"))
-            best[k] = (min(best.get(k, (np.inf,))[0], dt), r.nfev, len(r.t), static)
+        for on in (True, False):
+            loops(on)
+            for sc, c in items:
+                t0 = time.process_time()
+                r = run_case(s, tr, sc, c).result
+                dt = time.process_time() - t0
+                k = f"{sc.name}/{c.name}"
+                static = float(np.mean(r.eb_state == "static"))
+                b = best.setdefault(k, [np.inf, np.inf, r.nfev, len(r.t), static])
+                b[0 if on else 1] = min(b[0 if on else 1], dt)
+    loops(True)
     return [(k, *v) for k, v in best.items()]
 
 
@@ -94,16 +109,20 @@ def campaign_samples(n=4, rounds=3) -> list:
     mc.run_sample(ctx, *items[0])  # trim and the arms' systems cached, as in a worker
     best = {}
     for _ in range(rounds):
-        for i, values in items:
-            # as in a worker, which meets each sample's air once: synthesised for its first arm,
-            # reused by the second (boomdyn.sim.wind_turbulence), never kept from a past round
-            _RECORDS.clear()
-            t0 = time.process_time()
-            rows = mc.run_sample(ctx, i, values)
-            dt = time.process_time() - t0
-            calls = sum(r.get("rhs_calls") or 0 for r in rows)
-            best[i] = (min(best.get(i, (np.inf,))[0], dt), calls)
-    return [(f"alas_validation/{i}", t, n) for i, (t, n) in best.items()]
+        for on in (True, False):
+            loops(on)
+            for i, values in items:
+                # as in a worker, which meets each sample's air once: synthesised for its first
+                # arm, reused by the second (boomdyn.sim.wind_turbulence), never from a past round
+                _RECORDS.clear()
+                t0 = time.process_time()
+                rows = mc.run_sample(ctx, i, values)
+                dt = time.process_time() - t0
+                calls = sum(r.get("rhs_calls") or 0 for r in rows)
+                b = best.setdefault(i, [np.inf, np.inf, calls])
+                b[0 if on else 1] = min(b[0 if on else 1], dt)
+    loops(True)
+    return [(f"alas_validation/{i}", *v) for i, v in best.items()]
 
 
 def main():
@@ -121,19 +140,26 @@ def main():
         "per case: measured, and the floor = N_rhs x (FK + aero + aba [+ Minv if static]) + "
         "N_s x (the same + rnea): what the case must call, nothing else"
     )
-    for name, t, n, ns, st in rows:
+    print(f"  (measured with the compiled loops{'' if COMPILED else ' (NOT AVAILABLE here)'}; "
+          "in brackets the same case with boomdyn's Python loops, interleaved)")  # fmt: skip
+    for name, t, t_py, n, ns, st in rows:
         per_rhs = fixed + st * b["pin.computeMinverse"]
         floor = n * per_rhs + ns * (per_rhs + b["pin.rnea (fext)"])
         unit = n * aba * 1e-6
         print(
             f"  {name:22s} {t * 1e3:6.1f} ms, {n:5d} rhs, {ns:5d} samples ({100 * st:3.0f} % "
-            f"static): {t / unit:5.2f}x measured, floor {floor * 1e-6 / unit:5.2f}x "
-            f"(of which samples {ns * (per_rhs + b['pin.rnea (fext)']) * 1e-6 / unit:4.2f}x)"
+            f"static): {t / unit:5.2f}x measured ({t_py / unit:5.2f}x), floor "
+            f"{floor * 1e-6 / unit:5.2f}x (of which samples "
+            f"{ns * (per_rhs + b['pin.rnea (fext)']) * 1e-6 / unit:4.2f}x)"
         )
     print("campaign samples (moderate turbulence, both arms; the right-hand side in wind is")
     print("  dearer than in still air, see bench_rhs.py):")
-    for name, t, n in campaign_samples():
-        print(f"  {name:22s} {t * 1e3:6.1f} ms, {n:5d} rhs: {t / (n * aba * 1e-6):5.2f}x measured")
+    for name, t, t_py, n in campaign_samples():
+        unit = n * aba * 1e-6
+        print(
+            f"  {name:22s} {t * 1e3:6.1f} ms ({t_py * 1e3:6.1f} ms), {n:5d} rhs: "
+            f"{t / unit:5.2f}x measured ({t_py / unit:5.2f}x)"
+        )
 
 
 if __name__ == "__main__":

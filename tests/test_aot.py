@@ -255,7 +255,11 @@ def test_every_exported_kernel_refuses_other_types_and_takes_any_layout(check):
     read-only copies of the arrays it only reads, are served by the AOT function with the JIT's
     outputs bit for bit."""
     table, calls = _recorded_calls()
-    assert calls and set(calls) == set(table["kernels"])
+    # the compiled loops' calls are not kept (aot.NOT_REPLAYED: a Pinocchio context inside,
+    # valid only in the recording process); tests/test_compiled.py checks them
+    assert calls and set(calls) == {
+        k for k in table["kernels"] if not k.startswith(aot.NOT_REPLAYED)
+    }
     for key, recorded in sorted(calls.items()):
         spec = table["kernels"][key]
         module, name = key.split(":")
@@ -297,7 +301,7 @@ def test_the_build_in_use_exports_only_checkable_types():
                 assert item[1] in jit._SCALARS, (key, item)
             else:
                 assert len(item) == 4 and isinstance(item[3], bool), (key, item)
-        assert calls[key], key
+        assert key.startswith(aot.NOT_REPLAYED) or calls[key], key
 
 
 @jit.njit

@@ -70,15 +70,20 @@ def _numba_version_bytes() -> bytes:
 
 
 def source_hash() -> str:
-    """SHA-256 (hex, first 16) over every .py file of boomdyn and aero (relative path and bytes)
-    and the numba, numpy and Python versions: the identity an AOT build is valid for."""
+    """SHA-256 (hex, first 16) over every .py file of boomdyn and aero (relative path and bytes),
+    the numba, numpy and Python versions and the identity of the installed Pinocchio shim
+    (:mod:`boomdyn.base.native`, or none: a build links the shim its compiled loops call):
+    the identity an AOT build is valid for."""
     import numpy as np
+
+    from boomdyn.base.native import installed_identity
 
     h = hashlib.sha256()
     for top in ("boomdyn", "aero"):
         for p in sorted((_ROOT / top).rglob("*.py")):
             h.update(str(p.relative_to(_ROOT)).encode() + b"\0" + p.read_bytes() + b"\0")
     h.update(_numba_version_bytes() + f"{np.__version__} {sys.version}".encode())
+    h.update(f" shim {installed_identity()}".encode())
     return h.hexdigest()[:16]
 
 
@@ -150,6 +155,12 @@ def aot_in_use() -> bool:
     return _aot()[0] is not None
 
 
+def aot_exported(kernel) -> bool:
+    """Whether the AOT build in use exports ``kernel`` (a decorated kernel)."""
+    fn = getattr(kernel, "__boomdyn_kernel__", kernel)
+    return kernel_key(fn) in _aot()[1]
+
+
 _DISPATCHERS: dict = {}  # key -> numba dispatcher (JIT), made on demand
 
 
@@ -161,10 +172,15 @@ def _numba_njit():
 
 def jit_dispatcher(fn):
     """The numba JIT dispatcher of kernel ``fn``. Kernels it calls are bound to their JIT
-    dispatchers too (in a copy of its globals), since numba cannot call an AOT function."""
+    dispatchers too (in a copy of its globals), since numba cannot call an AOT function; a
+    module's ``__boomdyn_jit_globals__()``, if it has one, adds names that exist only for numba
+    (the external C functions of :mod:`boomdyn.sim.compiled`)."""
     key = kernel_key(fn)
     if key not in _DISPATCHERS:  # at a first call (its module loaded)
         g = dict(fn.__globals__)
+        extra = g.get("__boomdyn_jit_globals__")  # names that exist only for numba (externals)
+        if extra is not None:
+            g.update(extra())
         for name in fn.__code__.co_names:  # the globals the kernel reads
             inner = getattr(g.get(name), "__boomdyn_kernel__", None)
             if inner is not None and inner is not fn:

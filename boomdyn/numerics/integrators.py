@@ -170,7 +170,13 @@ class Dense:
 
 class Dop853:
     """Forward-in-time DOP853 with the attributes the simulator uses: ``t, y, t_old, status,
-    h_abs, step(), dense_output(), restart()``."""
+    h_abs, step(), dense_output(), restart()``.
+
+    ``fun`` may carry compiled stage loops as ``fun.compiled``, an object with
+    ``stages(solver, t, y, h)`` (``_rk_step``'s result, or None) and ``dense(solver)`` (fills
+    the interpolant's extra stages into ``K_ext``, or returns False); where they decline, the
+    Python loops here run (:mod:`boomdyn.sim.compiled` offers them for still-air cases).
+    """
 
     def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
         self.fun = fun
@@ -192,6 +198,7 @@ class Dop853:
         # the solver passes it only its own float64 buffers and a float step
         self._stage_state = direct(_stage_state)
         self._order = _T.DOP853_ERROR_ORDER
+        self._compiled = getattr(fun, "compiled", None)
         self.restart(t0, y0, t_bound, first_step, f0)
 
     def _error(self, h, y, y_new):
@@ -213,6 +220,10 @@ class Dop853:
         self.status = "finished" if self.t >= t_bound else "running"
 
     def _rk_step(self, t, y, h):
+        if self._compiled is not None:
+            done = self._compiled.stages(self, t, y, h)
+            if done is not None:
+                return done
         K, ys, fun = self.K, self._ys, self.fun
         stage_state = self._stage_state
         K[0] = self.f
@@ -280,9 +291,10 @@ class Dop853:
         if self._dense is not None:
             return self._dense
         K, h = self.K_ext, self.h_previous
-        for k, s in enumerate(range(self.n_stages + 1, K.shape[0])):
-            _stage_state(self.y_old, K, self.A_EXTRA[k], s, h, self._ys)
-            K[s] = self.fun(self.t_old + self.C_EXTRA[k] * h, self._ys)
+        if self._compiled is None or not self._compiled.dense(self):
+            for k, s in enumerate(range(self.n_stages + 1, K.shape[0])):
+                _stage_state(self.y_old, K, self.A_EXTRA[k], s, h, self._ys)
+                K[s] = self.fun(self.t_old + self.C_EXTRA[k] * h, self._ys)
         F = np.empty((_T.DOP853_INTERPOLATOR_POWER, len(self.y)))
         _dense_head(self.y, self.y_old, self.f, K[0], h, F)
         F[3:] = h * (self.D @ K)
@@ -335,6 +347,8 @@ class Rk45(Dop853):
         self._ys = np.empty(n)
         self._stage_state = direct(_stage_state)
         self._order = _T.RK45_ERROR_ORDER
+        self._compiled = getattr(fun, "compiled", None)  # its stages only: the interpolant is
+        # made from the stages (dense_output below), no extra right-hand side
         self.restart(t0, y0, t_bound, first_step, f0)
 
     def _error(self, h, y, y_new):

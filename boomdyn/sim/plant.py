@@ -429,6 +429,11 @@ class PinocchioBackend:
                 raise ValueError(f"loads_at: outputs must be float64 arrays {shape}")
             if not (a.flags.c_contiguous and a.flags.writeable):
                 raise ValueError("loads_at: outputs must be writeable C-contiguous arrays")
+        from boomdyn.sim.compiled import sample_loads
+
+        ok = sample_loads(self, t, Y, modes, controls, inputs, nl, f12x, p)  # in one call
+        if ok is not None:
+            return ok
         # the backend's own dynamics (not an overriding rhs: the loads need its accelerations)
         u, rhs, rnea, dy = inputs.u, self._rhs, pin.rnea, np.empty(12)
         M, D, qp, vp, a, fext = h.M, h.D, h.qp, h.vp, h.ddq, h.fext

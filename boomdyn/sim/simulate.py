@@ -281,6 +281,13 @@ class _Run:
             y_buf[:] = yy
             return dy_buf
 
+        if not controls.generic:  # compiled stage loops, where they apply
+            from boomdyn.sim.compiled import compiled_stages
+
+            holds = controls.holds
+            f = fun if holds else fun_fixed
+            f.compiled = compiled_stages(plant, lambda: self.mode, held, cache, holds)
+
         if controls.generic:
             return fun_states
         return fun if controls.holds else fun_fixed

@@ -444,12 +444,21 @@ def validate(path) -> dict:
     return out
 
 
+#: kernels whose recorded calls are not replayed: their arguments hold a Pinocchio context (an
+#: address valid only in the recording process) and they write Pinocchio's own data through it,
+#: which copies of the arguments do not hold; the validation cases run them instead
+NOT_REPLAYED = ("boomdyn.sim.compiled:",)
+
+
 def _references(rec: Recorder, keys) -> dict:
-    """key -> [(args, args after the JIT's call, returned value)] for the sampled calls."""
+    """key -> [(args, args after the JIT's call, returned value)] for the sampled calls (not
+    for :data:`NOT_REPLAYED` kernels)."""
     from boomdyn.base import jit
 
     refs = {}
     for key in keys:
+        if key.startswith(NOT_REPLAYED):
+            continue
         disp, calls = jit.jit_dispatcher(rec.fns[key]), []
         for args in rec.kept[key]:
             a = copy.deepcopy(args)
@@ -530,14 +539,33 @@ def prune(dest: Path, current: str, keep: int = KEEP_BUILDS) -> list:
     return [t.stem for t in old]
 
 
+def _compiler(name: str, sigs: dict):
+    """numba's pycc compiler for module ``name``; linked against the Pinocchio shim
+    (:mod:`boomdyn.base.native`) when a kernel to export calls it (those of
+    :mod:`boomdyn.sim.compiled`: recorded only where the shim was built), so that loading the
+    module resolves the shim's C functions."""
+    from numba.pycc import CC
+
+    from boomdyn.base import native
+
+    shim = native.find() if any(k.startswith("boomdyn.sim.compiled:") for k in sigs) else None
+    if shim is None:
+        return CC(name)
+
+    class LinkedCC(CC):
+        def _get_extra_ldflags(self):
+            flags = super()._get_extra_ldflags()
+            return [*flags, "-Wl,--no-as-needed", str(shim), f"-Wl,-rpath,{shim.parent}"]
+
+    return LinkedCC(name)
+
+
 def build(verbose: bool = True) -> Path | None:
     """Build, validate and install the AOT module of this source tree; returns its path, or None
     when validation failed (nothing installed)."""
     import importlib.machinery
 
-    from numba.pycc import CC
-
-    from boomdyn.base import jit
+    from boomdyn.base import jit, native
 
     if jit.aot_in_use():
         raise RuntimeError("run the build with BOOMDYN_NO_AOT=1 (the JIT must do the workload)")
@@ -551,7 +579,7 @@ def build(verbose: bool = True) -> Path | None:
         jit.CALL_HOOK = None
     name = jit.module_name(digest)
     specs, sigs, skipped = _exports(rec)
-    cc = CC(name)
+    cc = _compiler(name, sigs)
     for key, sig in sigs.items():
         cc.export(jit.export_name(key), sig)(jit.jit_dispatcher(rec.fns[key]).py_func)
     refs = _references(rec, sigs)
@@ -568,6 +596,7 @@ def build(verbose: bool = True) -> Path | None:
         Path(tmp, "calls.pkl").write_bytes(pickle.dumps(refs))
         env = {k: v for k, v in os.environ.items() if k != "BOOMDYN_NO_AOT"}
         env["BOOMDYN_AOT_DIR"] = tmp
+        env["BOOMDYN_NATIVE_DIR"] = str(native.shim_dir())  # the shim stays where it is
         code = (
             "import json, sys; from boomdyn.study import aot\n"
             f"print(json.dumps(aot.validate({str(Path(tmp, 'calls.pkl'))!r})))"

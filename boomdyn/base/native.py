@@ -1,0 +1,258 @@
+"""Pinocchio's C++ algorithms for compiled callers: the ``pinshim`` extension (``pinshim.cpp``).
+
+boomdyn's stage and sample loops (:mod:`boomdyn.sim.compiled`) are numba kernels; numba cannot
+call Pinocchio's Python bindings, so this small extension, compiled against the Pinocchio of this
+environment (its wheel ships the headers and ``libpinocchio_default``; Eigen's headers come from
+the ``cmeel-eigen`` wheel), offers ``forwardKinematics``, ``aba``, ``computeMinverse`` and
+``rnea`` as C functions on the very Model, Data and external forces the Python side holds: the
+same library code as ``pin.aba`` & co., the same bits.
+
+The build (``python -m boomdyn.base.native``, run by ``make venv``, ``make test``, ``make
+demo``, ``make bench`` before the kernel build; ~100 s of g++) goes to the AOT cache folder
+(:func:`boomdyn.base.jit.cache_dir`, or ``$BOOMDYN_NATIVE_DIR``) under a name made of its
+identity: the SHA-256 of ``pinshim.cpp``, the Python ABI and the size and time of the Pinocchio
+and boost.python libraries it links (a reinstalled or upgraded Pinocchio makes another
+identity: a stale build is never loaded). Without a build (no compiler, no Eigen headers,
+``BOOMDYN_NO_NATIVE=1``) nothing changes but speed: the loops stay boomdyn's Python ones.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import sys
+import sysconfig
+from pathlib import Path
+
+SOURCE = Path(__file__).with_name("pinshim.cpp")
+_DISABLED = bool(os.environ.get("BOOMDYN_NO_NATIVE"))
+#: the definitions Pinocchio's CMake targets give their users (pinocchioTargets.cmake): use the
+#: explicit template instantiations of libpinocchio_default (the code pin.aba runs)
+DEFINES = (
+    "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+    "BOOST_MPL_LIMIT_LIST_SIZE=30",
+    "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+)
+#: builds of other identities kept in the cache folder (e.g. a few checkouts or venvs)
+KEEP_BUILDS = 3
+
+
+def _prefix() -> Path | None:
+    """The cmeel prefix of this environment (Pinocchio's headers and libraries), found without
+    importing anything."""
+    for entry in sys.path:
+        p = Path(entry or ".") / "cmeel.prefix"
+        if (p / "include" / "pinocchio").is_dir():
+            return p.resolve()
+    return None
+
+
+def _libraries(prefix: Path) -> list:
+    return [
+        prefix / "lib" / "libpinocchio_default.so",
+        prefix / "lib" / f"libboost_python{sys.version_info[0]}{sys.version_info[1]}.so",
+    ]
+
+
+def identity() -> str | None:
+    """The identity of the build this environment and source need (hex, 16), or None when
+    there is no Pinocchio prefix to build against. Cheap: a hash of one file and two stats."""
+    p = _prefix()
+    if p is None:
+        return None
+    h = hashlib.sha256(SOURCE.read_bytes())
+    h.update(str(sysconfig.get_config_var("EXT_SUFFIX")).encode())
+    for lib in _libraries(p):
+        try:
+            st = lib.stat()
+        except OSError:
+            return None
+        h.update(f"{lib.name}:{st.st_size}:{st.st_mtime_ns}".encode())
+    return h.hexdigest()[:16]
+
+
+def shim_dir() -> Path:
+    """Folder of the shim builds: ``$BOOMDYN_NATIVE_DIR``, else the AOT cache folder."""
+    if os.environ.get("BOOMDYN_NATIVE_DIR"):
+        return Path(os.environ["BOOMDYN_NATIVE_DIR"])
+    from boomdyn.base.jit import cache_dir
+
+    return cache_dir()
+
+
+def build_path(ident: str) -> Path:
+    return shim_dir() / f"pinshim_{ident}{importlib.machinery.EXTENSION_SUFFIXES[0]}"
+
+
+def installed_identity() -> str | None:
+    """The identity of the installed build for this environment, or None (none installed); the
+    AOT kernel build's identity includes it (that build links the shim)."""
+    ident = identity()
+    return ident if ident is not None and build_path(ident).is_file() else None
+
+
+def find() -> Path | None:
+    """The installed build for this environment, or None (none, or ``BOOMDYN_NO_NATIVE``)."""
+    ident = None if _DISABLED else installed_identity()
+    return None if ident is None else build_path(ident)
+
+
+_LOADED: list = []  # [module or None] once looked for
+
+
+def load():
+    """The ``pinshim`` module of this environment, or None (no build; a build that does not
+    load: then never again in this process)."""
+    if not _LOADED:
+        mod = None
+        path = find()
+        if path is not None:
+            try:
+                import pinocchio  # noqa: F401  (its libraries and boost.python types first)
+
+                loader = importlib.machinery.ExtensionFileLoader("pinshim", str(path))
+                spec = importlib.util.spec_from_file_location("pinshim", str(path), loader=loader)
+                mod = importlib.util.module_from_spec(spec)
+                loader.exec_module(mod)
+                mod.path = path
+            except Exception:  # an unloadable build: the Python loops do the same work
+                mod = None
+        _LOADED.append(mod)
+    return _LOADED[0]
+
+
+def available() -> bool:
+    return load() is not None
+
+
+def bind(model, data, fext) -> int:
+    """A context (int) for the C functions on ``model``, ``data`` and ``fext`` (pin.Model,
+    pin.Data, pin.StdVec_Force with one force per joint), which it keeps alive."""
+    mod = load()
+    if mod is None:
+        raise RuntimeError("pinshim is not built (python -m boomdyn.base.native)")
+    return mod.bind(model, data, fext)
+
+
+def register_for_jit() -> None:
+    """Make the shim's C functions resolvable by numba's JIT (for kernels compiled in this
+    process that call them; an ahead-of-time build links the shim itself)."""
+    mod = load()
+    if mod is None:
+        raise RuntimeError("pinshim is not built (python -m boomdyn.base.native)")
+    import llvmlite.binding as llvm
+
+    llvm.load_library_permanently(str(mod.path))
+
+
+def _compile(prefix: Path, out: Path) -> None:
+    import shutil
+    import subprocess
+
+    include = prefix / "include"
+    cmd = [shutil.which("g++") or shutil.which("c++") or "g++", "-O2", "-DNDEBUG", "-shared"]
+    cmd += ["-fPIC", "-std=c++17", *(f"-D{d}" for d in DEFINES)]
+    cmd += [f"-I{include}", f"-I{include / 'eigen3'}", f"-I{sysconfig.get_paths()['include']}"]
+    cmd += [str(SOURCE), "-o", str(out), f"-L{prefix / 'lib'}", "-lpinocchio_default"]
+    cmd += [f"-lboost_python{sys.version_info[0]}{sys.version_info[1]}"]
+    cmd += [f"-Wl,-rpath,{prefix / 'lib'}"]
+    p = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if p.returncode != 0:
+        errors = [ln for ln in p.stderr.splitlines() if "error" in ln] or ["no output"]
+        raise RuntimeError(f"g++ failed: {errors[0][:300]}")
+
+
+def build(verbose: bool = True) -> Path:
+    """Compile and install the shim for this environment (atomic: a temporary file renamed);
+    returns its path. RuntimeError with the reason when it cannot be built."""
+    import secrets
+    import subprocess
+    import time
+
+    prefix, ident = _prefix(), identity()
+    if prefix is None or ident is None:
+        raise RuntimeError("no Pinocchio headers and libraries (cmeel.prefix) in this environment")
+    if not (prefix / "include" / "eigen3" / "Eigen" / "Core").is_file():
+        raise RuntimeError(f"no Eigen headers in {prefix}/include/eigen3 (pip install cmeel-eigen)")
+    out = build_path(ident)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".tmp-{os.getpid()}-{secrets.token_hex(6)}-{out.name}")
+    t0 = time.perf_counter()
+    try:
+        _compile(prefix, tmp)
+        check = subprocess.run(  # loads in a fresh interpreter before it is installed
+            [sys.executable, "-c", _LOAD_CHECK, str(tmp)], capture_output=True, text=True
+        )
+        if check.returncode != 0:
+            lines = check.stderr.strip().splitlines() or ["no output"]
+            raise RuntimeError(f"the build does not load: {lines[-1][:300]}")
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    prune(out)
+    if verbose:
+        print(f"native: built {out} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return out
+
+
+#: a fresh interpreter binds a built shim to a model and runs its four functions once
+_LOAD_CHECK = """
+import sys, importlib.machinery, importlib.util
+import numpy as np, pinocchio as pin
+path = sys.argv[1]
+loader = importlib.machinery.ExtensionFileLoader("pinshim", path)
+spec = importlib.util.spec_from_file_location("pinshim", path, loader=loader)
+mod = importlib.util.module_from_spec(spec); loader.exec_module(mod)
+m = pin.buildSampleModelManipulator(); d = m.createData()
+f = pin.StdVec_Force()
+for _ in range(m.njoints): f.append(pin.Force.Zero())
+mod.bind(m, d, f)
+"""
+
+
+def prune(current: Path, keep: int = KEEP_BUILDS) -> list:
+    """Remove shim builds of other identities beyond the ``keep`` newest, and temporary files
+    older than ten minutes (never a concurrent build's); returns the removed paths."""
+    import time
+
+    builds = []
+    for f in current.parent.glob("pinshim_*"):
+        try:
+            builds.append((f.stat().st_mtime, f))
+        except OSError:
+            pass
+    old = [f for _, f in sorted(builds, reverse=True) if f != current][keep:]
+    for f in current.parent.glob(".tmp-*pinshim_*"):
+        try:
+            if time.time() - f.stat().st_mtime > 600:
+                old.append(f)
+        except OSError:
+            pass
+    for f in old:
+        f.unlink(missing_ok=True)
+    return old
+
+
+def main(argv=None) -> int:
+    """``python -m boomdyn.base.native [--auto]``: build the shim (exit 1 if it cannot be
+    built); with ``--auto`` only if missing, and never fail: one line says why there is none."""
+    argv = sys.argv[1:] if argv is None else argv
+    auto = "--auto" in argv
+    if _DISABLED:
+        print("native: BOOMDYN_NO_NATIVE is set, nothing built", file=sys.stderr)
+        return 0 if auto else 1
+    if auto and find() is not None:
+        return 0
+    try:
+        build()
+    except (RuntimeError, OSError) as exc:
+        print(f"native: no build ({exc}); boomdyn's Python loops will be used", file=sys.stderr)
+        return 0 if auto else 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

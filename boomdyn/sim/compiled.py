@@ -1,0 +1,348 @@
+"""The stage and sample loops compiled together with their Pinocchio calls (issue 18).
+
+In still air with the inputs fixed over a segment (a paper case without controllers, a sweep
+case), DOP853's twelve stages of a step, its interpolant's three extra stages and the output
+samples' loads are loops around the Pinocchio backend's right-hand side. Here they are numba
+kernels that call Pinocchio's C++ through :mod:`boomdyn.base.native` (``pinshim``) and the
+same compiled kernels as the Python path (``_split``, the aerodynamics kernel, ``_assemble_*``,
+``_stage_state``, ``_sample_out``), in the same order: the same bits, without a Python call per
+right-hand side. ``tests/test_compiled.py`` checks them against the Python loops bit for bit.
+
+Used only when all of these hold, else the Python loops run as before: the shim is built for
+this environment, numba is available, the AOT build (if in use) has these kernels, the backend's
+``rhs`` is not overridden, its aerodynamics source is the fused still-air one
+(:class:`~boomdyn.sim.aerosource.AeroSource` without an overriding ``fill_fext``) and the inputs
+carry no wind. ``BOOMDYN_NO_NATIVE=1`` turns them off.
+
+The integrator meets them through a documented hook: a right-hand side ``fun`` may carry
+``fun.compiled`` with ``stages(solver, t, y, h)`` and ``dense(solver)``
+(:class:`boomdyn.numerics.integrators.Dop853`), which return None / False to leave a step to the
+Python loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from boomdyn.base import jit
+from boomdyn.base.jit import njit
+from boomdyn.numerics.integrators import _stage_state
+from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
+from boomdyn.sim.plant import _assemble_dy, _assemble_static, _sample_out, _split
+
+# the shim's C functions, for numba (set by __boomdyn_jit_globals__ when a kernel here is
+# compiled; an ahead-of-time build links the shim); never called from Python
+bd_fk = bd_aba = bd_minv = bd_rnea = None
+
+
+def __boomdyn_jit_globals__() -> dict:
+    """The external C functions the kernels here call (numba's types), registered with the
+    JIT (:func:`boomdyn.base.jit.jit_dispatcher` asks for them before compiling)."""
+    from numba import types
+
+    from boomdyn.base import native
+
+    native.register_for_jit()
+    i, c, void = types.intp, types.int64, types.void
+    return dict(
+        bd_fk=types.ExternalFunction("bd_fk", void(c, i, i)),
+        bd_aba=types.ExternalFunction("bd_aba", void(c, i, i, i)),
+        bd_minv=types.ExternalFunction("bd_minv", void(c, i)),
+        bd_rnea=types.ExternalFunction("bd_rnea", void(c, i, i, i)),
+    )
+
+
+@njit
+def _rhs(
+    y, dy, t, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """The Pinocchio backend's right-hand side at (t, y) on its fast path (``plant._make_rhs``)
+    into ``dy``; returns F12x [N]. First the held commands at t, as
+    ``ControlSystem.inputs_at``: hold j writes channel HI[j] of u, clip(d_k + r_k (t - t_k), lo,
+    hi) with HD[j] = (d_k, r_k, t_k, lo, hi); then the aerodynamics, in still air or (``wind``)
+    in the fused wind's field (TC, WS, WP, TS: ``AeroSource._fused_terms``); the moving EB's
+    friction is paper Eq. 14."""
+    for j in range(HI.shape[0]):
+        d = HD[j, 0] + HD[j, 1] * (t - HD[j, 2])
+        u[HI[j]] = HD[j, 4] if d > HD[j, 4] else (HD[j, 3] if d < HD[j, 3] else d)
+    _split(y, ip, qp, vp, il, static)
+    bd_fk(ctx, qp.ctypes.data, vp.ctypes.data)
+    X[0] = qp[il]
+    X[1] = vp[il]
+    if wind:
+        _coupled_kernel_fused(
+            R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, p_TN_T, u, G, f1, f2, f3, t, X, K, PB,
+            xg, wg, PR, buf, PWV, r_R, TC, WS, WP, TS,
+        )  # fmt: skip
+    else:
+        _coupled_kernel(
+            R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3
+        )
+    if static:
+        bd_aba(ctx, qp.ctypes.data, vp.ctypes.data, zero6.ctypes.data)
+        bd_minv(ctx, qp.ctypes.data)
+        return -_assemble_static(y, ddq, Minv, perm, il, dy)
+    tau_l = -direction * F0 - Fk * vp[il]
+    tau[il] = tau_l
+    bd_aba(ctx, qp.ctypes.data, vp.ctypes.data, tau.ctypes.data)
+    _assemble_dy(y, ddq, perm, False, dy)
+    return -tau_l
+
+
+@njit
+def _rk_stages(
+    y, f, t, h, K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """``Dop853._rk_step``'s loop: K_st[0] = f, the stages 1 ... n_st - 1 at t + C[s] h, y_new
+    and K_st[n_st] = f(t + h, y_new); returns F12x of the last."""
+    K_st[0, :] = f
+    for s in range(1, n_st):
+        _stage_state(y, K_st, A[s], s, h, ys)
+        _rhs(
+            ys, K_st[s], t + C[s] * h, static, direction, F0, Fk, HI, HD, wind,
+            ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+            omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
+            WP, TS,
+        )  # fmt: skip
+    _stage_state(y, K_st, B, n_st, h, y_new)
+    return _rhs(
+        y_new, K_st[n_st], t + h, static, direction, F0, Fk, HI, HD, wind,
+        ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+        omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+    )  # fmt: skip
+
+
+@njit
+def _dense_stages(
+    y_old, K_st, A_extra, C_extra, s0, t_old, h, ys, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """``Dop853.dense_output``'s extra stages s0, s0 + 1, ... at t_old + C_extra[k] h; returns
+    F12x of the last."""
+    f12 = 0.0
+    for k in range(A_extra.shape[0]):
+        _stage_state(y_old, K_st, A_extra[k], s0 + k, h, ys)
+        f12 = _rhs(
+            ys, K_st[s0 + k], t_old + C_extra[k] * h, static, direction, F0, Fk, HI, HD, wind,
+            ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+            omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
+            WP, TS,
+        )  # fmt: skip
+    return f12
+
+
+@njit
+def _sample_loads(
+    T, Y, valid, static, direction, controls, F0, Fk, HI, HD, wind, dy, nl, f12x, p,
+    R_eb, R_r, F23_R, f12_B, p_NR_R,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """``PinocchioBackend.loads_at``'s loop: per valid sample k, the six channels into u, the
+    right-hand side at (T[k], Y[k]), the RNEA joint wrenches at its accelerations and row k of
+    the loads (``plant._sample_out``)."""
+    for k in range(Y.shape[0]):
+        if not valid[k]:
+            continue
+        for i in range(6):
+            u[i] = controls[k, i]
+        _rhs(
+            Y[k, :12], dy, T[k], static[k], direction[k], F0, Fk, HI, HD, wind,
+            ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+            omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
+            WP, TS,
+        )  # fmt: skip
+        bd_rnea(ctx, qp.ctypes.data, vp.ctypes.data, ddq.ctypes.data)
+        _sample_out(R_eb, R_r, F23_R, f12_B, p_TN_T, p_NR_R, k, nl, f12x, p)
+
+
+# ------------------------------------------------------------------ when and how they are used
+_KERNELS = (_rk_stages, _dense_stages, _sample_loads)
+_AVAILABLE: list = []
+
+
+def available() -> bool:
+    """Whether the compiled loops can run in this process: the shim is built and loads, numba is
+    there, and an AOT build in use has the loops (a build made without the shim lacks them: then
+    the Python loops run, rather than numba compiling them at the first step)."""
+    if not _AVAILABLE:
+        from boomdyn.base import native
+
+        ok = jit.HAVE_NUMBA and native.available()
+        if ok and jit.aot_in_use():
+            ok = all(jit.aot_exported(k) for k in _KERNELS)
+        _AVAILABLE.append(ok)
+    return _AVAILABLE[0]
+
+
+def _float_vector(x, n: int):
+    return (
+        type(x) is np.ndarray
+        and x.dtype == np.float64
+        and x.ndim == 1
+        and x.shape[0] >= n
+        and x.flags.writeable
+    )
+
+
+_NO_HOLDS = (np.zeros(0, np.int64), np.zeros((0, 5)))
+
+
+def bound_arguments(be, inputs):
+    """(wind, the arrays and context the loops pass to the right-hand side) of Pinocchio backend
+    ``be`` with ``inputs``, or None where the compiled loops may not stand in for ``be.rhs``:
+    another right-hand side (a subclass, a replaced method), no fused source (none, a subclass
+    overriding ``fill_fext``, a wind whose sources do not compile), or inputs of other types than
+    the fast path reads."""
+    from boomdyn.base import native
+    from boomdyn.sim.aerosource import AeroSource
+
+    aero, wind = be.aero, inputs.wind
+    if not available() or getattr(be, "rhs", None) is not getattr(be, "_rhs", None):
+        return None
+    if aero is None or not aero._fused or type(aero).fill_fext is not AeroSource.fill_fext:
+        return None
+    if wind is not None and getattr(wind, "compiled", None) is None:
+        return None
+    G = inputs.augmentation if inputs.augmentation is not None else aero.receiver.G
+    if not (_float_vector(inputs.u, 7) and _float_vector(G, 5)):
+        return None
+    h = be._hot
+    h.bind_aero(aero)
+    if getattr(be, "_shim_ctx", None) is None:
+        be._shim_ctx = native.bind(h.M, h.D, h.fext)
+    if wind is None:  # the same types as a wind's (one exported signature), never read
+        terms = (np.zeros((4, 1)), np.zeros((0, 7)), np.zeros(7), np.zeros((0, 5)))
+    else:
+        terms = aero._fused_terms(wind)
+    return wind is not None, (
+        h.ip, h.il, h.perm, be._shim_ctx, h.qp, h.vp, h.tau, h.zero6, h.ddq, h.Minv,
+        *h.kin_views, h.X, inputs.u, *h.aero_consts, G, h.buf, *h.fext6, h.p_TN_T, h.K,
+        h.PWV, h.r_R, *terms,
+    )  # fmt: skip
+
+
+def _holds(holds):
+    """(channels, (d_k, r_k, t_k, lo, hi) per hold) of the sampled holds now."""
+    if not holds:
+        return _NO_HOLDS
+    HI = np.array([h.index for h in holds], dtype=np.int64)
+    HD = np.array([(h.d_k, h.r_k, h.t_k, h.lo, h.hi) for h in holds], dtype=float)
+    return HI, HD
+
+
+class CompiledStages:
+    """``fun.compiled`` of a run's right-hand side with sampled inputs (fixed, or held commands
+    slewing: ``holds``; see the module docstring): DOP853's stage loops with the backend's
+    right-hand side compiled in. ``mode_of()`` gives the run's current EB mode; ``cache`` is the
+    run's last-evaluation cache, left as the Python loop leaves it (the last stage's t, y, dy and
+    F12x)."""
+
+    def __init__(self, be, inputs, bound, mode_of, cache, holds=()):
+        self.be, self.inputs, self.mode_of, self.cache, self.holds = (
+            be,
+            inputs,
+            mode_of,
+            cache,
+            holds,
+        )
+        self.wind, self.args = bound
+        self.bound_to = (be.aero, be.aero.boom.P, be.aero.receiver.P, inputs.wind)
+        self._stages, self._dense = jit.direct(_rk_stages), jit.direct(_dense_stages)
+
+    def _scalars(self):
+        """(static, direction, F0, Fk, HI, HD, wind) now, or None where the Python loop must run:
+        the source or wind bound is no longer the one in use, or the mode is not one the loops
+        know."""
+        be, aero = self.be, self.be.aero
+        if self.bound_to != (aero, aero.boom.P, aero.receiver.P, self.inputs.wind):
+            return None
+        state, direction = self.mode_of()
+        if state != "static" and state != "moving":
+            return None
+        fr = be.model.friction
+        HI, HD = _holds(self.holds)
+        return state == "static", float(direction), float(fr.F0), float(fr.Fk), HI, HD, self.wind
+
+    def _leave_cache(self, t, y, dy, f12x) -> None:
+        c = self.cache
+        c["f12x"], c["t"] = f12x, t
+        c["y"][:] = y
+        c["dy"][:] = dy
+
+    def stages(self, solver, t, y, h):
+        """``solver._rk_step(t, y, h)``: (y_new, f_new), or None (the Python loop's turn)."""
+        sc = self._scalars()
+        if sc is None:
+            return None
+        n, K = solver.n_stages, solver.K
+        y_new = np.empty_like(y)
+        f12x = self._stages(
+            y, solver.f, float(t), float(h), K, solver.A, solver.B, solver.C, n, solver._ys,
+            y_new, *sc, *self.args,
+        )  # fmt: skip
+        self.be.calls += n
+        self._leave_cache(t + h, y_new, K[n], f12x)
+        return y_new, K[n].copy()
+
+    def dense(self, solver) -> bool:
+        """The interpolant's extra stages into ``solver.K_ext``; False: the Python loop's turn."""
+        sc = self._scalars()
+        if sc is None:
+            return False
+        K, h, s0 = solver.K_ext, float(solver.h_previous), solver.n_stages + 1
+        t_old, C = float(solver.t_old), solver.C_EXTRA
+        f12x = self._dense(
+            solver.y_old, K, solver.A_EXTRA, C, s0, t_old, h, solver._ys, *sc, *self.args
+        )
+        n_extra = K.shape[0] - s0
+        self.be.calls += n_extra
+        self._leave_cache(t_old + C[n_extra - 1] * h, solver._ys, K[-1], f12x)
+        return True
+
+
+def compiled_stages(plant, mode_of, inputs, cache, holds=()):
+    """A :class:`CompiledStages` for a run of ``plant`` whose right-hand side reads ``inputs``
+    (with ``holds``, the run's sampled holds, slewing channels of it), or None."""
+    be = plant.impl
+    if plant.rhs is not getattr(be, "_rhs", None):  # the plant's rhs is not the fast closure
+        return None
+    bound = bound_arguments(be, inputs)
+    return None if bound is None else CompiledStages(be, inputs, bound, mode_of, cache, holds)
+
+
+def sample_loads(be, t, Y, modes, controls, inputs, nl, f12x, p):
+    """``PinocchioBackend.loads_at`` in one compiled call; None where it may not stand in (see
+    :func:`bound_arguments`) or the arrays are not the float64 tables it writes."""
+    bound = bound_arguments(be, inputs)
+    if bound is None or type(Y) is not np.ndarray or Y.dtype != np.float64 or Y.ndim != 2:
+        return None
+    if Y.shape[1] < 12 or len(t) != Y.shape[0] or len(modes) != Y.shape[0]:
+        return None
+    T = np.ascontiguousarray(t, dtype=float)
+    controls = np.ascontiguousarray(controls, dtype=float)
+    if controls.shape != (Y.shape[0], 6) or T.ndim != 1:
+        return None
+    n = Y.shape[0]
+    valid, static, direction = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n)
+    for k, md in enumerate(modes):  # a sample the Python loop's rhs would refuse stays invalid
+        try:
+            state, d = md[0], float(md[1])
+        except (TypeError, ValueError, IndexError):
+            continue
+        if state == "static" or state == "moving":
+            valid[k], static[k], direction[k] = True, state == "static", d
+    m, fr = be.model, be.model.friction
+    views = (m.v_R_eb, m.v_R_r, m.v_f_r, m.v_f_eb, m.geometry.p_NR_R)
+    wind, args = bound
+    HI, HD = _NO_HOLDS
+    jit.direct(_sample_loads)(
+        T, Y, valid, static, direction, controls, float(fr.F0), float(fr.Fk), HI, HD, wind,
+        np.empty(12), nl, f12x, p, *views, *args,
+    )  # fmt: skip
+    return valid

@@ -1,0 +1,282 @@
+"""The compiled stage and sample loops (boomdyn.sim.compiled, Pinocchio through the pinshim
+extension) against boomdyn's Python loops, bit for bit: every case of the paper's figures, the
+environment cases (turbulence, wake, the ALAS's held commands), sweep-like perturbed starts,
+single steps from random states in both EB modes; where the loops must decline (an overriding
+rhs or fill_fext, a wind, another mode, other input types) the Python loops run. The shim's
+build identity and the switches that turn it off."""
+
+import numpy as np
+import pytest
+
+from boomdyn.analysis.trim import trim
+from boomdyn.base import native
+from boomdyn.numerics.integrators import Dop853
+from boomdyn.sim import compiled
+from boomdyn.sim.aerosource import AeroSource
+from boomdyn.sim.plant import PinocchioBackend
+from boomdyn.sim.system import System
+from boomdyn.study.runner import run_case
+from boomdyn.study.scenario import load_scenario
+
+needs_shim = pytest.mark.skipif(
+    not compiled.available(),
+    reason="no pinshim build for this environment (python -m boomdyn.base.native)",
+)
+FIELDS = ("t", "q", "v", "nozzle_load_B", "f12x", "p_TR_T")
+
+
+@pytest.fixture
+def python_loops(monkeypatch):
+    """Run with the compiled loops off (the Python loops), then restore."""
+
+    def switch(on: bool):
+        monkeypatch.setattr(compiled, "_AVAILABLE", [on])
+
+    return switch
+
+
+@pytest.fixture(scope="module")
+def system():
+    s = System.build()
+    return s, trim(s)
+
+
+def _run(system, scenario, case, **kw):
+    s, tr = system
+    r = run_case(s, tr, scenario, case, **kw).result
+    return [np.asarray(getattr(r, k)).tobytes() for k in FIELDS] + [r.nfev, r.to_csv()]
+
+
+@needs_shim
+@pytest.mark.parametrize("name", ["fig4", "fig5a", "fig5b", "fig6a", "fig6b", "fig7"])
+def test_paper_cases_bit_for_bit(system, python_loops, name):
+    """Every case of the paper's figures: samples, loads, F12x, positions, the CSV text and the
+    right-hand-side count are the Python loops' (fig7 with the ALAS: its samples)."""
+    sc = load_scenario(name)
+    for c in sc.cases:
+        python_loops(False)
+        want = _run(system, sc, c)
+        python_loops(True)
+        assert _run(system, sc, c) == want, c.name
+
+
+@needs_shim
+def test_wind_and_held_commands_bit_for_bit(system, python_loops):
+    """Turbulence, the tanker's wake and the ALAS's slewing boom commands (RK45 and DOP853 runs,
+    the fused wind in the loops, held commands at each stage's time), over 6 s of every case of
+    the environment scenario."""
+    from dataclasses import replace
+
+    sc = replace(load_scenario("environment"), horizon=6.0)
+    for c in sc.cases:
+        python_loops(False)
+        want = _run(system, sc, c)
+        python_loops(True)
+        assert _run(system, sc, c) == want, c.name
+
+
+@needs_shim
+def test_perturbed_starts_bit_for_bit(system, python_loops):
+    """Sweep-like starts (displacements, velocities) through stick-slip switches."""
+    from dataclasses import replace
+
+    sc = load_scenario("fig5b")
+    base = sc.cases[0]
+    rng = np.random.default_rng(18)
+    for _ in range(4):
+        case = replace(
+            base,
+            displacement=(0.0, float(rng.uniform(0.0, 0.4)), float(rng.uniform(-0.5, 0.5))),
+            velocity=(float(rng.uniform(-0.2, 0.2)), 0.0, 0.0),
+        )
+        python_loops(False)
+        want = _run(system, replace(sc, horizon=8.0), case)
+        python_loops(True)
+        assert _run(system, replace(sc, horizon=8.0), case) == want
+
+
+class _Run:
+    """The pieces of a run the stage loops read: its mode and last-evaluation cache."""
+
+    def __init__(self, mode):
+        self.mode = mode
+        self.cache = {"y": np.empty(12), "dy": np.empty(12)}
+
+
+def _solver(plant, inputs, run, y0, compiled_on):
+    be = plant.impl
+    dy = run.cache["dy"]  # as the run's own: the cache holds the buffer the rhs writes
+
+    def fun(t, y):
+        run.cache["f12x"] = plant.rhs(t, y, run.mode, inputs, dy)
+        run.cache["t"] = t
+        run.cache["y"][:] = y
+        return dy
+
+    if compiled_on:
+        fun.compiled = compiled.compiled_stages(plant, lambda: run.mode, inputs, run.cache)
+        assert fun.compiled is not None
+    return Dop853(fun, 0.0, y0, 10.0, 1e-9, 1e-9), be
+
+
+@needs_shim
+@pytest.mark.parametrize("mode", [("static", 0.0), ("moving", 1.0), ("moving", -1.0)])
+def test_random_steps_bit_for_bit(system, mode):
+    """From random states near trim: one step and its interpolant's extra stages give the
+    Python loops' stages, state, interpolant, count and cache."""
+    s, tr = system
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        y0 = tr.y0 + rng.normal(scale=0.02, size=12)
+        out = []
+        for on in (False, True):
+            run = _Run(mode)
+            solver, be = _solver(s.plant, tr.inputs, run, y0, on)
+            calls = be.calls
+            assert solver.step() is None
+            F = solver.dense_output().F
+            c = run.cache
+            out.append(
+                [solver.y.tobytes(), solver.K_ext.tobytes(), F.tobytes(), be.calls - calls]
+                + [c["t"], c["f12x"], c["y"].tobytes(), c["dy"].tobytes()]
+            )
+        assert out[0] == out[1]
+
+
+class _OwnRhs(PinocchioBackend):
+    def rhs(self, t, y, mode, inputs, dy):
+        return super().rhs(t, y, mode, inputs, dy)
+
+
+class _OwnFext(AeroSource):
+    def fill_fext(self, model, l, u6, inputs, t=0.0):
+        super().fill_fext(model, l, u6, inputs, t)
+
+
+@needs_shim
+def test_declines_where_it_may_not_stand_in(system):
+    s, tr = system
+    plant, inputs = s.plant, tr.inputs
+    run = _Run(("moving", 1.0))
+    assert compiled.compiled_stages(plant, lambda: run.mode, inputs, run.cache) is not None
+    # a wind, another input dtype, augmentation gains of another type
+    assert compiled.compiled_stages(plant, lambda: run.mode, inputs.copy(wind=object()), {}) is None
+    odd = inputs.copy()
+    odd.u = odd.u.astype(np.float32)
+    assert compiled.bound_arguments(plant.impl, odd) is None
+    assert compiled.bound_arguments(plant.impl, inputs.copy(augmentation=[1, 2, 3, 4, 5])) is None
+    # a backend overriding rhs; a plant whose rhs was replaced
+    own = _OwnRhs(plant.impl.model, plant.impl.aero)
+    assert compiled.bound_arguments(own, inputs) is None
+    saved = plant.rhs
+    try:
+        plant.rhs = lambda *a: saved(*a)
+        assert compiled.compiled_stages(plant, lambda: run.mode, inputs, run.cache) is None
+    finally:
+        plant.rhs = saved
+    # a source overriding fill_fext
+    be = plant.impl
+    aero = be.aero
+    try:
+        be.aero = _OwnFext.__new__(_OwnFext)
+        be.aero.__dict__.update(aero.__dict__)
+        assert compiled.bound_arguments(be, inputs) is None
+    finally:
+        be.aero = aero
+
+
+@needs_shim
+def test_stages_hand_back_on_another_mode_or_source(system):
+    """A mode the loops do not know, or a source swapped after binding: the Python loop's turn
+    (which then raises or rebinds as it always did)."""
+    s, tr = system
+    run = _Run(("moving", 1.0))
+    stages = compiled.compiled_stages(s.plant, lambda: run.mode, tr.inputs, run.cache)
+    solver, _ = _solver(s.plant, tr.inputs, run, tr.y0, False)
+    run.mode = ("sliding", 1.0)
+    assert stages.stages(solver, 0.0, tr.y0.copy(), 1e-3) is None
+    assert stages.dense(solver) is False
+    run.mode = ("moving", 1.0)
+    be = s.plant.impl
+    aero = be.aero
+    try:
+        be.aero = AeroSource(s.config, s.model.geometry)
+        assert stages.stages(solver, 0.0, tr.y0.copy(), 1e-3) is None
+    finally:
+        be.aero = aero
+
+
+@needs_shim
+def test_sample_loads_mark_refused_modes_as_the_python_loop(system, python_loops):
+    """Samples whose mode the right-hand side refuses (an unknown state, a direction that is no
+    number) are left to the caller (False), as by the Python loop; the others agree bit for
+    bit, NaN states included."""
+    s, tr = system
+    be = s.plant.impl
+    rng = np.random.default_rng(3)
+    n = 12
+    Y = tr.y0 + rng.normal(scale=0.02, size=(n, 12))
+    Y[4] = np.nan
+    modes = [("static", 0.0), ("moving", 1.0), ("moving", -1.0)] * 4
+    modes[2], modes[5], modes[7] = ("sliding", 1.0), ("moving", "up"), ("moving",)
+    controls = np.tile(tr.inputs.u[:6], (n, 1))
+    out = []
+    for on in (False, True):
+        python_loops(on)
+        nl, f12x, p = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
+        ok = be.loads_at(np.arange(n) * 0.02, Y, modes, controls, tr.inputs.copy(), nl, f12x, p)
+        out.append((ok.tolist(), nl[ok].tobytes(), f12x[ok].tobytes(), p[ok].tobytes()))
+    assert out[0] == out[1]
+    assert out[0][0].count(False) == 3
+
+
+def test_off_without_a_build(monkeypatch):
+    """No shim (none built, or one that does not load): the Python loops, nothing else."""
+    monkeypatch.setattr(native, "_LOADED", [None])
+    monkeypatch.setattr(compiled, "_AVAILABLE", [])
+    assert not compiled.available()
+    s = System.build()
+    tr = trim(s)
+    assert compiled.bound_arguments(s.plant.impl, tr.inputs) is None
+    with pytest.raises(RuntimeError, match="not built"):
+        native.bind(None, None, None)
+
+
+def test_identity_follows_the_libraries_and_the_source(monkeypatch, tmp_path):
+    """A reinstalled Pinocchio (another size or time of its library) or another shim source is
+    another build: a stale shim is never loaded."""
+    libs = [tmp_path / "libpinocchio_default.so", tmp_path / "libboost_python.so"]
+    for f in libs:
+        f.write_bytes(b"x")
+    monkeypatch.setattr(native, "_libraries", lambda prefix: libs)
+    a = native.identity()
+    libs[0].write_bytes(b"xy")
+    b = native.identity()
+    src = tmp_path / "pinshim.cpp"
+    src.write_bytes(native.SOURCE.read_bytes() + b"\n")
+    monkeypatch.setattr(native, "SOURCE", src)
+    c = native.identity()
+    assert len({a, b, c}) == 3
+    libs[1].unlink()
+    assert native.identity() is None
+
+
+@needs_shim
+def test_bind_refuses_other_objects(system):
+    s, _ = system
+    m = s.plant.impl.model
+    with pytest.raises(TypeError, match="pinocchio Model"):
+        native.bind(m.data, m.model, m._fext)
+    import pinocchio as pin
+
+    short = pin.StdVec_Force()
+    short.append(pin.Force.Zero())
+    with pytest.raises(ValueError, match="one force per joint"):
+        native.bind(m.model, m.data, short)
+
+
+def test_auto_build_when_turned_off_says_so(monkeypatch, capsys):
+    monkeypatch.setattr(native, "_DISABLED", True)
+    assert native.main(["--auto"]) == 0
+    assert "BOOMDYN_NO_NATIVE" in capsys.readouterr().err
+    assert native.main([]) == 1
