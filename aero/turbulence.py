@@ -177,7 +177,8 @@ class FrozenField:
     """A frozen turbulence record: periodic quintic B-splines in the air coordinate X [m].
 
     ``coef`` (6, n): spline coefficients of u, v, w [m/s] and p_g, q_g, r_g [rad/s] on knots
-    X = x0 + j dx, j = 0 ... n-1, period n dx [m]. Build with :func:`frozen_field`.
+    X = x0 + j dx, j = 0 ... n-1, period n dx [m]; (4, n) without q_g and r_g (a record made
+    with ``rates=False``). Build with :func:`frozen_field`.
     """
 
     params: TurbulenceParameters
@@ -222,6 +223,7 @@ def frozen_field(
     span: float,
     x0: float = -1000.0,
     cutoff_wavelength: float = 10.0,
+    rates: bool = True,
 ) -> FrozenField:
     """Synthesise a seeded frozen field covering X in [x0, x0 + length_m] without repeating.
 
@@ -230,7 +232,8 @@ def frozen_field(
     Gaussian process with variance sum Phi dO); zero above 2 pi / ``cutoff_wavelength``. u, v, w
     and p_g draw from four independent streams of ``numpy.random.SeedSequence(seed)``; q_g and r_g
     are w and v through the MIL-F-8785C filters (-iO / (1 + i 4b O/pi), iO / (1 + i 3b O/pi)).
-    The knot spacing is cutoff_wavelength / 16.
+    The knot spacing is cutoff_wavelength / 16. ``rates=False``: u, v, w and p_g only (the
+    same numbers; a wind source adds no q_g, r_g: the points it samples see those gradients).
     """
     if not (2.0 <= cutoff_wavelength <= 1000.0):
         raise ValueError(f"cutoff wavelength {cutoff_wavelength!r} m: expected 2 ... 1000 m")
@@ -251,7 +254,7 @@ def frozen_field(
         spectrum("w", O, params.sigma_w, params.L_w, params.model),
         roll_spectrum(O, params.sigma_w, params.L_w, span),
     )
-    Z = np.zeros((6, nk), complex)
+    Z = np.zeros((6 if rates else 4, nk), complex)
     Zk = Z[:, 1 : 1 + k_hi]
     for i, (ss, phi) in enumerate(zip(streams, phis, strict=True)):
         # a_k, b_k: the stream's first nk and next nk normals (a (2, nk) draw), of which the
@@ -260,9 +263,10 @@ def frozen_field(
         a = rng.standard_normal(nk)[1 : 1 + k_hi]
         b = rng.standard_normal(1 + k_hi)[1:]
         Zk[i] = 0.5 * (a - 1j * b) * np.sqrt(phi * dO)
-    iO = 1j * O
-    Zk[4] = -Zk[2] * iO / (1.0 + 4.0 * span / math.pi * iO)  # q_g = -dw/dx, lagged
-    Zk[5] = Zk[1] * iO / (1.0 + 3.0 * span / math.pi * iO)  # r_g = dv/dx, lagged
+    if rates:
+        iO = 1j * O
+        Zk[4] = -Zk[2] * iO / (1.0 + 4.0 * span / math.pi * iO)  # q_g = -dw/dx, lagged
+        Zk[5] = Zk[1] * iO / (1.0 + 3.0 * span / math.pi * iO)  # r_g = dv/dx, lagged
     Zk /= quintic_symbol(2.0 * math.pi * k / n)
     coef = np.fft.irfft(Z, n=n, axis=1, norm="forward")
     return FrozenField(

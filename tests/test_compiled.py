@@ -262,6 +262,35 @@ def test_identity_follows_the_libraries_and_the_source(monkeypatch, tmp_path):
 
 
 @needs_shim
+def test_context_holds_its_objects_and_is_freed_with_the_last_reference():
+    """The context keeps the model, data and forces alive while it lives, and lets them go with
+    it (no reference kept by the extension: a backend built per case leaks nothing)."""
+    import gc
+    import sys
+    import weakref
+
+    s = System.build()
+    m = s.plant.impl.model
+    before = [sys.getrefcount(o) for o in (m.model, m.data, m._fext)]
+    ctx, addr = native.bind(m.model, m.data, m._fext)
+    assert addr > 0 and native.load().address(ctx) == addr
+    assert [sys.getrefcount(o) for o in (m.model, m.data, m._fext)] == [n + 1 for n in before]
+    del ctx
+    gc.collect()
+    assert [sys.getrefcount(o) for o in (m.model, m.data, m._fext)] == before
+    with pytest.raises((TypeError, ValueError)):
+        native.load().address(object())
+    # a backend with its context goes away whole
+    s2 = System.build()
+    tr = trim(s2)
+    assert compiled.bound_arguments(s2.plant.impl, tr.inputs) is not None
+    ref = weakref.ref(s2.plant.impl.model)
+    del s2, tr
+    gc.collect()
+    assert ref() is None
+
+
+@needs_shim
 def test_bind_refuses_other_objects(system):
     s, _ = system
     m = s.plant.impl.model

@@ -204,7 +204,8 @@ def _record_as_written(params, seed, length_m, span, cutoff):
 
 def test_synthesis_of_kept_bins_only_gives_the_plain_records_bits():
     """frozen_field computes only the bins below the cutoff (about 1/8 of them) and draws only
-    the normals they use: bit for bit the record of the plain formula, for levels, models,
+    the normals they use: bit for bit the record of the plain formula (and its first four rows
+    without the rates q_g, r_g), for levels, models,
     cutoffs (2 m to 1000 m: from most bins kept to a handful), lengths and spans drawn at
     random."""
     rng = np.random.default_rng(20261215)
@@ -220,3 +221,6 @@ def test_synthesis_of_kept_bins_only_gives_the_plain_records_bits():
         got = tb.frozen_field(p, seed, length, span, cutoff_wavelength=cut).coef
         want = _record_as_written(p, seed, length, span, cut)
         assert got.shape == want.shape and got.tobytes() == want.tobytes(), (trial, cut)
+        # without the rates: the first four rows, the same bits
+        got = tb.frozen_field(p, seed, length, span, cutoff_wavelength=cut, rates=False).coef
+        assert got.shape == (4, want.shape[1]) and got.tobytes() == want[:4].tobytes()

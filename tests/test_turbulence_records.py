@@ -25,7 +25,8 @@ def test_reused_record_has_fresh_bits_and_own_array():
     a = _build()
     b = _build()  # from the kept record
     params = tb.turbulence_parameters("moderate", 6000.0)
-    fresh = tb.frozen_field(params, 3, V * 20.0 + 2.0 * wt.X_MARGIN + 100.0, SPAN, x0=-1100.0)
+    length = V * 20.0 + 2.0 * wt.X_MARGIN + 100.0
+    fresh = tb.frozen_field(params, 3, length, SPAN, x0=-1100.0, rates=False)
     assert a.field.coef.tobytes() == b.field.coef.tobytes() == fresh.coef.tobytes()
     assert not np.shares_memory(a.field.coef, b.field.coef)
     a.field.coef[:] = 0.0  # one source changed in place leaves the others' air alone

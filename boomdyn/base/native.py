@@ -128,13 +128,16 @@ def available() -> bool:
     return load() is not None
 
 
-def bind(model, data, fext) -> int:
-    """A context (int) for the C functions on ``model``, ``data`` and ``fext`` (pin.Model,
-    pin.Data, pin.StdVec_Force with one force per joint), which it keeps alive."""
+def bind(model, data, fext) -> tuple:
+    """(context, its address): the context of the C functions on ``model``, ``data`` and
+    ``fext`` (pin.Model, pin.Data, pin.StdVec_Force with one force per joint), a capsule that
+    keeps the three alive and frees itself with its last reference; the C functions take its
+    address (an int: valid while the capsule lives)."""
     mod = load()
     if mod is None:
         raise RuntimeError("pinshim is not built (python -m boomdyn.base.native)")
-    return mod.bind(model, data, fext)
+    ctx = mod.bind(model, data, fext)
+    return ctx, mod.address(ctx)
 
 
 def register_for_jit() -> None:
@@ -209,7 +212,8 @@ mod = importlib.util.module_from_spec(spec); loader.exec_module(mod)
 m = pin.buildSampleModelManipulator(); d = m.createData()
 f = pin.StdVec_Force()
 for _ in range(m.njoints): f.append(pin.Force.Zero())
-mod.bind(m, d, f)
+c = mod.bind(m, d, f)
+assert mod.address(c) > 0
 """
 
 

@@ -3,7 +3,8 @@
 //
 // bind(model, data, fext) takes the Python-side pinocchio Model, Data and StdVec_Force of external
 // forces (boost.python holds the C++ objects: extract gives their addresses, the very objects
-// pin.aba works on) and returns a context (an address, kept alive with the three objects); bd_fk,
+// pin.aba works on) and returns a context: a capsule that holds the three objects alive and
+// frees itself with its last reference; address(context) is what the C functions take. bd_fk,
 // bd_aba, bd_minv and bd_rnea run forwardKinematics(q, v), aba(q, v, tau, fext),
 // computeMinverse(q) and rnea(q, v, a, fext) on it: the overloads the Python bindings call, from
 // the same library (libpinocchio_default's explicit instantiations), so the results are the same
@@ -57,10 +58,19 @@ void bd_rnea(int64_t c, intptr_t q, intptr_t v, intptr_t a) {
 }
 }
 
+static void release_context(Context *x) {
+  for (PyObject *o : x->owners) Py_XDECREF(o);
+  delete x;
+}
+
+static void release(PyObject *capsule) {
+  release_context(static_cast<Context *>(PyCapsule_GetPointer(capsule, "pinshim.Context")));
+}
+
 static PyObject *bind(PyObject *, PyObject *args) {
   PyObject *m, *d, *f;
   if (!PyArg_ParseTuple(args, "OOO", &m, &d, &f)) return nullptr;
-  Context *x = new Context();
+  Context *x = new Context();  // owners null until bound
   try {
     bp::object om{bp::handle<>(bp::borrowed(m))}, od{bp::handle<>(bp::borrowed(d))},
         of{bp::handle<>(bp::borrowed(f))};
@@ -80,10 +90,19 @@ static PyObject *bind(PyObject *, PyObject *args) {
   }
   x->owners[0] = m, x->owners[1] = d, x->owners[2] = f;
   for (PyObject *o : x->owners) Py_INCREF(o);
+  PyObject *capsule = PyCapsule_New(x, "pinshim.Context", release);
+  if (capsule == nullptr) release_context(x);
+  return capsule;
+}
+
+static PyObject *address(PyObject *, PyObject *capsule) {
+  void *x = PyCapsule_GetPointer(capsule, "pinshim.Context");
+  if (x == nullptr) return nullptr;  // not a context: the capsule's TypeError/ValueError
   return PyLong_FromLongLong(reinterpret_cast<long long>(x));
 }
 
 static PyMethodDef methods[] = {{"bind", bind, METH_VARARGS, "bind(model, data, fext) -> context"},
+                                {"address", address, METH_O, "address(context) -> int"},
                                 {nullptr, nullptr, 0, nullptr}};
 static PyModuleDef module = {PyModuleDef_HEAD_INIT, "pinshim", nullptr, -1, methods};
 PyMODINIT_FUNC PyInit_pinshim() { return PyModule_Create(&module); }

@@ -214,14 +214,14 @@ def bound_arguments(be, inputs):
         return None
     h = be._hot
     h.bind_aero(aero)
-    if getattr(be, "_shim_ctx", None) is None:
-        be._shim_ctx = native.bind(h.M, h.D, h.fext)
+    if getattr(be, "_shim", None) is None:  # (context, address): freed with the backend
+        be._shim = native.bind(h.M, h.D, h.fext)
     if wind is None:  # the same types as a wind's (one exported signature), never read
         terms = (np.zeros((4, 1)), np.zeros((0, 7)), np.zeros(7), np.zeros((0, 5)))
     else:
         terms = aero._fused_terms(wind)
     return wind is not None, (
-        h.ip, h.il, h.perm, be._shim_ctx, h.qp, h.vp, h.tau, h.zero6, h.ddq, h.Minv,
+        h.ip, h.il, h.perm, be._shim[1], h.qp, h.vp, h.tau, h.zero6, h.ddq, h.Minv,
         *h.kin_views, h.X, inputs.u, *h.aero_consts, G, h.buf, *h.fext6, h.p_TN_T, h.K,
         h.PWV, h.r_R, *terms,
     )  # fmt: skip

@@ -20,13 +20,14 @@ X_MARGIN = 1000.0
 
 #: bytes of turbulence records kept for reuse in this process (a campaign's arms fly the same
 #: air one after the other; a record is ~12.6 MB for a 60 s run at the default 10 m cutoff and
-#: ~530 m scale lengths); a record larger than this is not kept
+#: ~530 m scale lengths, 8.4 MB without q_g, r_g); a record larger than this is not kept
 RECORDS_MAX_BYTES = 64 << 20
 _RECORDS: OrderedDict = OrderedDict()
 
 
 def _record(params, seed: int, length: float, span: float, x0: float) -> tb.FrozenField:
-    """``tb.frozen_field(params, seed, length, span, x0=x0)``, synthesised once for the same
+    """``tb.frozen_field(params, seed, length, span, x0=x0, rates=False)`` (u, v, w, p_g: what
+    the source adds), synthesised once for the same
     arguments while the record is among the newest :data:`RECORDS_MAX_BYTES` of records (the
     synthesis is deterministic: a repeat would give the same bits). Each caller gets its own
     copy of the coefficients, so that a source changed in place cannot change another's air."""
@@ -35,7 +36,7 @@ def _record(params, seed: int, length: float, span: float, x0: float) -> tb.Froz
     if field is not None:
         _RECORDS.move_to_end(key)
         return dataclasses.replace(field, coef=field.coef.copy())
-    field = tb.frozen_field(params, seed, length, span, x0=x0)
+    field = tb.frozen_field(params, seed, length, span, x0=x0, rates=False)  # q_g, r_g unused
     if field.coef.nbytes > RECORDS_MAX_BYTES:
         return field
     _RECORDS[key] = field
