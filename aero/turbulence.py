@@ -195,7 +195,8 @@ class FrozenField:
         return self.coef.shape[1] * self.dx
 
     def sample(self, X) -> np.ndarray:
-        """(len(X), 6): u, v, w [m/s], p_g, q_g, r_g [rad/s] at air coordinates ``X`` [m]."""
+        """(len(X), 6): u, v, w [m/s], p_g, q_g, r_g [rad/s] at air coordinates ``X`` [m]
+        ((len(X), 4) without q_g, r_g for a record made with ``rates=False``)."""
         X = np.ascontiguousarray(np.atleast_1d(np.asarray(X, float)))
         out = np.empty((X.shape[0], self.coef.shape[0]))
         spline_eval(self.coef, self.x0, 1.0 / self.dx, X, out)

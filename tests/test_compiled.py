@@ -309,3 +309,109 @@ def test_auto_build_when_turned_off_says_so(monkeypatch, capsys):
     assert native.main(["--auto"]) == 0
     assert "BOOMDYN_NO_NATIVE" in capsys.readouterr().err
     assert native.main([]) == 1
+
+
+@needs_shim
+def test_stages_hold_their_context(system):
+    """The stages keep the shim's context alive: the backend dropping or replacing its own
+    (``be._shim``) leaves the stages' valid, not dangling."""
+    import gc
+
+    s, tr = system
+    run = _Run(("moving", 1.0))
+    solver, be = _solver(s.plant, tr.inputs, run, tr.y0.copy(), True)
+    assert solver.step() is None
+    saved = be._shim
+    try:
+        be._shim = None
+        gc.collect()
+        assert solver.step() is None  # was a use after free (segfault) with the address alone
+    finally:
+        be._shim = saved
+
+
+@needs_shim
+@pytest.mark.parametrize(
+    "mode", [("static", None), ("static",), ("static", "up"), ("moving", "1"), ("moving", True)]
+)
+def test_modes_of_other_types_behave_as_the_python_loop(system, python_loops, mode):
+    """A static mode with any direction (or none) and a moving one whose direction is not a
+    plain int or float: the sample loads and a step do what the Python loops do (the same
+    valid samples and numbers, the same exception), by leaving them the work."""
+    s, tr = system
+    be = s.plant.impl
+    n = 4
+    Y = np.tile(tr.y0, (n, 1))
+    modes = [mode, ("static", 0.0), ("moving", 1.0), mode]
+    controls = np.tile(tr.inputs.u[:6], (n, 1))
+    out = []
+    for on in (False, True):
+        python_loops(on)
+        nl, f12x, p = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
+        ok = be.loads_at(np.arange(n) * 0.02, Y, modes, controls, tr.inputs.copy(), nl, f12x, p)
+        run = _Run(mode)
+        try:  # the solver's first right-hand side (f0) is already the Python one's
+            solver, _ = _solver(s.plant, tr.inputs, run, tr.y0.copy(), False)
+            if on:
+                solver._compiled = compiled.compiled_stages(
+                    s.plant, lambda run=run: run.mode, tr.inputs, run.cache
+                )
+            step = (solver.step(), solver.y.tobytes())
+        except Exception as exc:  # noqa: BLE001 - compared, whatever it is
+            step = (type(exc), str(exc))
+        out.append((ok.tolist(), nl[ok].tobytes(), f12x[ok].tobytes(), p[ok].tobytes(), step))
+    assert out[0] == out[1]
+
+
+@needs_shim
+def test_source_removed_mid_run_hands_back(system):
+    s, tr = system
+    run = _Run(("moving", 1.0))
+    stages = compiled.compiled_stages(s.plant, lambda: run.mode, tr.inputs, run.cache)
+    solver, be = _solver(s.plant, tr.inputs, run, tr.y0.copy(), False)
+    aero = be.aero
+    try:
+        be.aero = None
+        assert stages.stages(solver, 0.0, tr.y0.copy(), 1e-3) is None
+        assert stages.dense(solver) is False
+    finally:
+        be.aero = aero
+
+
+def _shim_probe(tmp_path, body: bytes, record: bool):
+    """A fresh interpreter with a shim folder holding ``body`` under the build's name (and an
+    install record of the real build if ``record``): what loads, without touching the cache."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    ident = native.identity()
+    d = tmp_path / "native"
+    d.mkdir()
+    name = native.build_path(ident).name
+    (d / name).write_bytes(body)
+    if record:
+        real = native.build_path(ident)
+        (d / (name + ".json")).write_text(real.with_name(real.name + ".json").read_text())
+    env = dict(os.environ, BOOMDYN_NATIVE_DIR=str(d), BOOMDYN_AOT_DIR=str(tmp_path / "aot"))
+    code = (
+        "import json; from boomdyn.base import native; from boomdyn.sim import compiled\n"
+        "print(json.dumps([native.find() is not None, compiled.available()]))"
+    )
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    return p.returncode, (json.loads(p.stdout.strip().splitlines()[-1]) if p.stdout else None)
+
+
+@needs_shim
+def test_a_torn_or_unrecorded_shim_is_never_loaded(tmp_path):
+    """A truncated shim file (the dynamic loader dies of a bus error on one), or one without
+    its install record: not found, the Python loops run, the process lives."""
+    real = native.build_path(native.identity()).read_bytes()
+    for i, (body, record) in enumerate(((real[:4096], True), (real, False), (b"x" * 64, True))):
+        sub = tmp_path / str(i)
+        sub.mkdir()
+        assert _shim_probe(sub, body, record) == (0, [False, False]), i
+    ok = tmp_path / "ok"
+    ok.mkdir()
+    assert _shim_probe(ok, real, True) == (0, [True, True])  # the real one, copied: found

@@ -107,7 +107,18 @@ def find_build(digest: str | None = None):
     path = d / str(table.get("module_file", ""))
     if path.parent != d or not path.is_file():
         return None
+    if table.get("native_file") and _native_file(table) is None:
+        return None  # its compiled loops' shim is gone (pruned, or the cache moved): stale
     return name, path, table
+
+
+def _native_file(table):
+    """The intact Pinocchio shim (:mod:`boomdyn.base.native`) an AOT build's compiled loops
+    call, or None."""
+    from boomdyn.base import native
+
+    path = native.shim_dir() / str(table["native_file"])
+    return path if path.parent == native.shim_dir() and native._intact(path) else None
 
 
 def _load_extension(name: str, path) -> types.ModuleType:
@@ -128,6 +139,11 @@ def _load_aot():
         if found is None:
             return None, {}, None
         name, path, table = found
+        if table.get("native_file"):  # the shim first, its symbols global: the module calls them
+            from boomdyn.base import native
+
+            if not native.preload(_native_file(table)):
+                return None, {}, None
         mod = _load_extension(name, path)
         ok = None
         if table.get("checker_file"):

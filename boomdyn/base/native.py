@@ -59,12 +59,19 @@ def _libraries(prefix: Path) -> list:
 
 def identity() -> str | None:
     """The identity of the build this environment and source need (hex, 16), or None when
-    there is no Pinocchio prefix to build against. Cheap: a hash of one file and two stats."""
+    there is no Pinocchio prefix to build against: the shim's source, the Python ABI, Eigen's
+    version header and the size and time of the two libraries it links. Cheap: two small files
+    read and two stats."""
     p = _prefix()
     if p is None:
         return None
     h = hashlib.sha256(SOURCE.read_bytes())
     h.update(str(sysconfig.get_config_var("EXT_SUFFIX")).encode())
+    eigen = p / "include" / "eigen3" / "Eigen" / "src" / "Core" / "util" / "Macros.h"
+    try:  # the Eigen the shim is compiled with (the libraries' own is in their bytes)
+        h.update(eigen.read_bytes())
+    except OSError:
+        h.update(b"no Eigen")
     for lib in _libraries(p):
         try:
             st = lib.stat()
@@ -87,25 +94,65 @@ def build_path(ident: str) -> Path:
     return shim_dir() / f"pinshim_{ident}{importlib.machinery.EXTENSION_SUFFIXES[0]}"
 
 
+def _record_path(path: Path) -> Path:
+    return path.with_name(path.name + ".json")
+
+
+def _intact(path: Path) -> bool:
+    """Whether ``path`` is the file its build installed (size, time and SHA-256 in the record
+    written after it): a truncated or replaced file is never handed to the dynamic loader, whose
+    failure on a torn ELF file is a bus error, not an exception."""
+    import json
+
+    try:
+        rec = json.loads(_record_path(path).read_text())
+        st = path.stat()
+    except (OSError, ValueError):
+        return False
+    if not isinstance(rec, dict) or rec.get("size") != st.st_size:
+        return False
+    if rec.get("mtime_ns") != st.st_mtime_ns:  # touched since: check the bytes themselves
+        return rec.get("sha256") == hashlib.sha256(path.read_bytes()).hexdigest()
+    return True
+
+
 def installed_identity() -> str | None:
-    """The identity of the installed build for this environment, or None (none installed); the
-    AOT kernel build's identity includes it (that build links the shim)."""
-    ident = identity()
-    return ident if ident is not None and build_path(ident).is_file() else None
+    """The identity of the intact installed build for this environment, or None (none, or
+    ``BOOMDYN_NO_NATIVE``); the AOT kernel build's identity includes it, since a build made with
+    the shim holds the kernels that call it and a build made without it does not."""
+    ident = None if _DISABLED else identity()
+    if ident is None or not _intact(build_path(ident)):
+        return None
+    return ident
 
 
 def find() -> Path | None:
-    """The installed build for this environment, or None (none, or ``BOOMDYN_NO_NATIVE``)."""
-    ident = None if _DISABLED else installed_identity()
+    """The intact installed build for this environment, or None (none, or
+    ``BOOMDYN_NO_NATIVE``)."""
+    ident = installed_identity()
     return None if ident is None else build_path(ident)
 
 
 _LOADED: list = []  # [module or None] once looked for
 
 
+def preload(path: Path) -> bool:
+    """Load the shim at ``path`` into the process with its symbols global (before an AOT kernel
+    module whose compiled loops call them by name), if it is intact; True if loaded."""
+    if not _intact(path):
+        return False
+    import ctypes
+
+    try:
+        ctypes.CDLL(str(path), mode=os.RTLD_GLOBAL | os.RTLD_NOW)
+    except OSError:
+        return False
+    return True
+
+
 def load():
-    """The ``pinshim`` module of this environment, or None (no build; a build that does not
-    load: then never again in this process)."""
+    """The ``pinshim`` module of this environment, or None (no intact build; a build that does
+    not load: then never again in this process)."""
     if not _LOADED:
         mod = None
         path = find()
@@ -186,13 +233,18 @@ def build(verbose: bool = True) -> Path:
     t0 = time.perf_counter()
     try:
         _compile(prefix, tmp)
-        check = subprocess.run(  # loads in a fresh interpreter before it is installed
-            [sys.executable, "-c", _LOAD_CHECK, str(tmp)], capture_output=True, text=True
+        check = subprocess.run(  # in a fresh interpreter, before it is installed: it loads, and
+            # its four functions give pin.forwardKinematics', aba's, computeMinverse's and rnea's
+            # bits on a sample model
+            [sys.executable, "-c", _LOAD_CHECK, str(tmp)],
+            capture_output=True,
+            text=True,
         )
         if check.returncode != 0:
             lines = check.stderr.strip().splitlines() or ["no output"]
             raise RuntimeError(f"the build does not load: {lines[-1][:300]}")
         os.replace(tmp, out)
+        _write_record(out)
     finally:
         tmp.unlink(missing_ok=True)
     prune(out)
@@ -201,43 +253,78 @@ def build(verbose: bool = True) -> Path:
     return out
 
 
+def _write_record(path: Path) -> None:
+    """The install record of ``path`` (size, time, SHA-256), written atomically after it: the
+    build is usable from then on."""
+    import json
+    import secrets
+
+    st = path.stat()
+    rec = dict(size=st.st_size, mtime_ns=st.st_mtime_ns)
+    rec["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    part = path.with_name(f".tmp-{os.getpid()}-{secrets.token_hex(6)}-{path.name}.json")
+    part.write_text(json.dumps(rec))
+    os.replace(part, _record_path(path))
+
+
 #: a fresh interpreter binds a built shim to a model and runs its four functions once
 _LOAD_CHECK = """
-import sys, importlib.machinery, importlib.util
+import ctypes, sys, importlib.machinery, importlib.util
 import numpy as np, pinocchio as pin
 path = sys.argv[1]
 loader = importlib.machinery.ExtensionFileLoader("pinshim", path)
 spec = importlib.util.spec_from_file_location("pinshim", path, loader=loader)
 mod = importlib.util.module_from_spec(spec); loader.exec_module(mod)
-m = pin.buildSampleModelManipulator(); d = m.createData()
+lib = ctypes.CDLL(path)
+m = pin.buildSampleModelManipulator(); d = m.createData(); d2 = m.createData()
 f = pin.StdVec_Force()
-for _ in range(m.njoints): f.append(pin.Force.Zero())
-c = mod.bind(m, d, f)
-assert mod.address(c) > 0
+rng = np.random.default_rng(1)
+for _ in range(m.njoints): f.append(pin.Force(rng.normal(size=6)))
+c = mod.bind(m, d, f); x = ctypes.c_int64(mod.address(c))
+q, v, tau, a = (pin.randomConfiguration(m), rng.normal(size=m.nv), rng.normal(size=m.nv),
+                rng.normal(size=m.nv))
+P = lambda z: ctypes.c_void_p(z.ctypes.data)
+lib.bd_fk(x, P(q), P(v)); pin.forwardKinematics(m, d2, q, v)
+assert all(np.array_equal(d.oMi[i].homogeneous, d2.oMi[i].homogeneous) for i in range(m.njoints))
+lib.bd_aba(x, P(q), P(v), P(tau))
+assert np.array_equal(d.ddq, pin.aba(m, d2, q, v, tau, f))
+lib.bd_minv(x, P(q)); pin.computeMinverse(m, d2, q)
+assert np.array_equal(np.triu(d.Minv), np.triu(d2.Minv))
+lib.bd_rnea(x, P(q), P(v), P(a))
+assert np.array_equal(d.tau, pin.rnea(m, d2, q, v, a, f))
+assert all(np.array_equal(d.f[i].vector, d2.f[i].vector) for i in range(m.njoints))
 """
 
 
 def prune(current: Path, keep: int = KEEP_BUILDS) -> list:
-    """Remove shim builds of other identities beyond the ``keep`` newest, and temporary files
-    older than ten minutes (never a concurrent build's); returns the removed paths."""
+    """Remove shim builds of other identities beyond the ``keep`` newest (the record first: the
+    build is then unusable, as if never made; then the module), and temporary files older than
+    ten minutes (never a concurrent build's); returns the removed paths. An AOT kernel build
+    that used a removed shim is then not found, and is made again by the next ``--auto``."""
     import time
 
     builds = []
     for f in current.parent.glob("pinshim_*"):
+        if f.suffix == ".json":
+            continue
         try:
             builds.append((f.stat().st_mtime, f))
         except OSError:
             pass
+    removed = []
     old = [f for _, f in sorted(builds, reverse=True) if f != current][keep:]
+    for f in old:
+        _record_path(f).unlink(missing_ok=True)
+        f.unlink(missing_ok=True)
+        removed.append(f)
     for f in current.parent.glob(".tmp-*pinshim_*"):
         try:
             if time.time() - f.stat().st_mtime > 600:
-                old.append(f)
+                f.unlink(missing_ok=True)
+                removed.append(f)
         except OSError:
             pass
-    for f in old:
-        f.unlink(missing_ok=True)
-    return old
+    return removed
 
 
 def main(argv=None) -> int:

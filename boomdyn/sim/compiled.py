@@ -191,11 +191,29 @@ def _float_vector(x, n: int):
 
 
 _NO_HOLDS = (np.zeros(0, np.int64), np.zeros((0, 5)))
+#: the Python right-hand side's F12x type when moving (-tau_l: a numpy float); static: a float
+_F8 = np.float64
+_DIRECTIONS = (int, float, np.float64)
+
+
+def _plain_mode(mode):
+    """(static, direction) of an EB mode the compiled right-hand side treats as the Python one
+    does -- ("static", anything) or ("moving", an int or float) -- else (None, None): the
+    Python loop's turn (it raises, or computes with another number type)."""
+    if type(mode) is not tuple or len(mode) < 1:
+        return None, None
+    if mode[0] == "static":
+        return True, 0.0  # the direction is not read when static
+    if mode[0] == "moving" and len(mode) >= 2 and type(mode[1]) in _DIRECTIONS:
+        return False, float(mode[1])
+    return None, None
 
 
 def bound_arguments(be, inputs):
-    """(wind, the arrays and context the loops pass to the right-hand side) of Pinocchio backend
-    ``be`` with ``inputs``, or None where the compiled loops may not stand in for ``be.rhs``:
+    """(context, wind, the arrays and the context's address the loops pass to the right-hand
+    side) of Pinocchio backend ``be`` with ``inputs``, or None where the compiled loops may not
+    stand in for ``be.rhs``: whoever passes the address holds the context (a capsule: the
+    address is valid while it lives);
     another right-hand side (a subclass, a replaced method), no fused source (none, a subclass
     overriding ``fill_fext``, a wind whose sources do not compile), or inputs of other types than
     the fast path reads."""
@@ -205,6 +223,9 @@ def bound_arguments(be, inputs):
     aero, wind = be.aero, inputs.wind
     if not available() or getattr(be, "rhs", None) is not getattr(be, "_rhs", None):
         return None
+    h = be._hot
+    if be.model is not h.coupled:  # a model swapped in: the closure still reads the first one
+        return None
     if aero is None or not aero._fused or type(aero).fill_fext is not AeroSource.fill_fext:
         return None
     if wind is not None and getattr(wind, "compiled", None) is None:
@@ -212,16 +233,16 @@ def bound_arguments(be, inputs):
     G = inputs.augmentation if inputs.augmentation is not None else aero.receiver.G
     if not (_float_vector(inputs.u, 7) and _float_vector(G, 5)):
         return None
-    h = be._hot
     h.bind_aero(aero)
     if getattr(be, "_shim", None) is None:  # (context, address): freed with the backend
         be._shim = native.bind(h.M, h.D, h.fext)
+    ctx, address = be._shim
     if wind is None:  # the same types as a wind's (one exported signature), never read
         terms = (np.zeros((4, 1)), np.zeros((0, 7)), np.zeros(7), np.zeros((0, 5)))
     else:
         terms = aero._fused_terms(wind)
-    return wind is not None, (
-        h.ip, h.il, h.perm, be._shim[1], h.qp, h.vp, h.tau, h.zero6, h.ddq, h.Minv,
+    return ctx, wind is not None, (
+        h.ip, h.il, h.perm, address, h.qp, h.vp, h.tau, h.zero6, h.ddq, h.Minv,
         *h.kin_views, h.X, inputs.u, *h.aero_consts, G, h.buf, *h.fext6, h.p_TN_T, h.K,
         h.PWV, h.r_R, *terms,
     )  # fmt: skip
@@ -251,23 +272,26 @@ class CompiledStages:
             cache,
             holds,
         )
-        self.wind, self.args = bound
+        self._ctx, self.wind, self.args = bound  # the context lives as long as these stages
         self.bound_to = (be.aero, be.aero.boom.P, be.aero.receiver.P, inputs.wind)
+        self.friction_of = be._hot.coupled
         self._stages, self._dense = jit.direct(_rk_stages), jit.direct(_dense_stages)
 
     def _scalars(self):
         """(static, direction, F0, Fk, HI, HD, wind) now, or None where the Python loop must run:
         the source or wind bound is no longer the one in use, or the mode is not one the loops
         know."""
-        be, aero = self.be, self.be.aero
-        if self.bound_to != (aero, aero.boom.P, aero.receiver.P, self.inputs.wind):
+        aero, (a0, PB, PR, w0) = self.be.aero, self.bound_to
+        if aero is not a0 or aero.boom.P is not PB or aero.receiver.P is not PR:
             return None
-        state, direction = self.mode_of()
-        if state != "static" and state != "moving":
+        if self.inputs.wind is not w0:
             return None
-        fr = be.model.friction
+        static, direction = _plain_mode(self.mode_of())
+        if static is None:
+            return None
+        fr = self.friction_of.friction
         HI, HD = _holds(self.holds)
-        return state == "static", float(direction), float(fr.F0), float(fr.Fk), HI, HD, self.wind
+        return static, direction, float(fr.F0), float(fr.Fk), HI, HD, self.wind
 
     def _leave_cache(self, t, y, dy, f12x) -> None:
         c = self.cache
@@ -287,7 +311,7 @@ class CompiledStages:
             y_new, *sc, *self.args,
         )  # fmt: skip
         self.be.calls += n
-        self._leave_cache(t + h, y_new, K[n], f12x)
+        self._leave_cache(t + h, y_new, K[n], f12x if sc[0] else _F8(f12x))
         return y_new, K[n].copy()
 
     def dense(self, solver) -> bool:
@@ -302,7 +326,9 @@ class CompiledStages:
         )
         n_extra = K.shape[0] - s0
         self.be.calls += n_extra
-        self._leave_cache(t_old + C[n_extra - 1] * h, solver._ys, K[-1], f12x)
+        self._leave_cache(
+            t_old + C[n_extra - 1] * h, solver._ys, K[-1], f12x if sc[0] else _F8(f12x)
+        )
         return True
 
 
@@ -329,17 +355,15 @@ def sample_loads(be, t, Y, modes, controls, inputs, nl, f12x, p):
     if controls.shape != (Y.shape[0], 6) or T.ndim != 1:
         return None
     n = Y.shape[0]
-    valid, static, direction = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n)
-    for k, md in enumerate(modes):  # a sample the Python loop's rhs would refuse stays invalid
-        try:
-            state, d = md[0], float(md[1])
-        except (TypeError, ValueError, IndexError):
-            continue
-        if state == "static" or state == "moving":
-            valid[k], static[k], direction[k] = True, state == "static", d
-    m, fr = be.model, be.model.friction
+    valid, static, direction = np.ones(n, bool), np.zeros(n, bool), np.zeros(n)
+    for k, md in enumerate(modes):
+        st, d = _plain_mode(md)
+        if st is None:  # a mode the Python loop refuses or reads otherwise: its turn, whole
+            return None
+        static[k], direction[k] = st, d
+    m, fr = be.model, be._hot.coupled.friction
     views = (m.v_R_eb, m.v_R_r, m.v_f_r, m.v_f_eb, m.geometry.p_NR_R)
-    wind, args = bound
+    ctx, wind, args = bound  # ctx held until the call returns
     HI, HD = _NO_HOLDS
     jit.direct(_sample_loads)(
         T, Y, valid, static, direction, controls, float(fr.F0), float(fr.Fk), HI, HD, wind,

@@ -92,6 +92,7 @@ class _HotPath:
     array passed is one of these float64 buffers, or checked at the call)."""
 
     def __init__(self, m: CoupledModel, qp, vp):
+        self.coupled = m  # the model the closure reads (its friction at every call)
         self.M, self.D, self.il, self.ip, self.perm = m.model, m.data, m.il, m.ip_q, m.perm
         self.qp, self.vp, self.tau, self.zero6, self.fext = qp, vp, m._tau, m._zero6, m._fext
         self.Minv = m.v_Minv

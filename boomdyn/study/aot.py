@@ -539,31 +539,25 @@ def prune(dest: Path, current: str, keep: int = KEEP_BUILDS) -> list:
     return [t.stem for t in old]
 
 
-def _compiler(name: str, sigs: dict):
-    """numba's pycc compiler for module ``name``; linked against the Pinocchio shim
-    (:mod:`boomdyn.base.native`) when a kernel to export calls it (those of
-    :mod:`boomdyn.sim.compiled`: recorded only where the shim was built), so that loading the
-    module resolves the shim's C functions."""
-    from numba.pycc import CC
-
+def _native_file(sigs: dict) -> str | None:
+    """The file name of the Pinocchio shim (:mod:`boomdyn.base.native`) the exported kernels
+    call (those of :mod:`boomdyn.sim.compiled`: recorded only where the shim is built), or None.
+    The module is not linked against it (undefined symbols, resolved when it loads): the loader
+    (:func:`boomdyn.base.jit._load_aot`) checks the shim and loads it first, globally."""
     from boomdyn.base import native
 
-    shim = native.find() if any(k.startswith("boomdyn.sim.compiled:") for k in sigs) else None
-    if shim is None:
-        return CC(name)
-
-    class LinkedCC(CC):
-        def _get_extra_ldflags(self):
-            flags = super()._get_extra_ldflags()
-            return [*flags, "-Wl,--no-as-needed", str(shim), f"-Wl,-rpath,{shim.parent}"]
-
-    return LinkedCC(name)
+    if not any(k.startswith("boomdyn.sim.compiled:") for k in sigs):
+        return None
+    path = native.find()
+    return None if path is None else path.name
 
 
 def build(verbose: bool = True) -> Path | None:
     """Build, validate and install the AOT module of this source tree; returns its path, or None
     when validation failed (nothing installed)."""
     import importlib.machinery
+
+    from numba.pycc import CC
 
     from boomdyn.base import jit, native
 
@@ -579,7 +573,7 @@ def build(verbose: bool = True) -> Path | None:
         jit.CALL_HOOK = None
     name = jit.module_name(digest)
     specs, sigs, skipped = _exports(rec)
-    cc = _compiler(name, sigs)
+    cc = CC(name)
     for key, sig in sigs.items():
         cc.export(jit.export_name(key), sig)(jit.jit_dispatcher(rec.fns[key]).py_func)
     refs = _references(rec, sigs)
@@ -588,6 +582,9 @@ def build(verbose: bool = True) -> Path | None:
         cc.verbose = False
         cc.compile()
         table = dict(validated=True, source_hash=digest, kernels=specs)
+        shim = _native_file(sigs)
+        if shim is not None:
+            table["native_file"] = shim
         checker = build_checker(tmp)
         if checker is not None:
             table["checker_file"] = checker.name
