@@ -206,6 +206,7 @@ class Dop853:
 
     def restart(self, t0, y0, t_bound, first_step=None, f0=None):
         """Start a new segment at (t0, y0) (``f0`` = fun(t0, y0) when already known)."""
+        self.segment = getattr(self, "segment", 0) + 1  # counts segments (inputs fixed within)
         self.t, self.y, self.t_bound, self.t_old = float(t0), np.array(y0, float), t_bound, None
         self.y_old = None
         self.f = np.array(f0 if f0 is not None else self.fun(self.t, self.y), float)

@@ -275,12 +275,14 @@ class CompiledStages:
         self._ctx, self.wind, self.args = bound  # the context lives as long as these stages
         self.bound_to = (be.aero, be.aero.boom.P, be.aero.receiver.P, inputs.wind)
         self.friction_of = be._hot.coupled
+        self._packed = (None, 0, _NO_HOLDS)  # (solver, its segment, the holds packed for it)
         self._stages, self._dense = jit.direct(_rk_stages), jit.direct(_dense_stages)
 
-    def _scalars(self):
+    def _scalars(self, solver):
         """(static, direction, F0, Fk, HI, HD, wind) now, or None where the Python loop must run:
         the source or wind bound is no longer the one in use, or the mode is not one the loops
-        know."""
+        know. The holds are packed once per solver segment: they change only at the controller
+        samples and slew arrivals that end a segment (``ControlSystem.next_boundary``)."""
         aero, (a0, PB, PR, w0) = self.be.aero, self.bound_to
         if aero is not a0 or aero.boom.P is not PB or aero.receiver.P is not PR:
             return None
@@ -290,7 +292,10 @@ class CompiledStages:
         if static is None:
             return None
         fr = self.friction_of.friction
-        HI, HD = _holds(self.holds)
+        solver_of, segment, (HI, HD) = self._packed
+        if solver_of is not solver or segment != solver.segment:
+            HI, HD = _holds(self.holds)
+            self._packed = solver, solver.segment, (HI, HD)
         return static, direction, float(fr.F0), float(fr.Fk), HI, HD, self.wind
 
     def _leave_cache(self, t, y, dy, f12x) -> None:
@@ -301,7 +306,7 @@ class CompiledStages:
 
     def stages(self, solver, t, y, h):
         """``solver._rk_step(t, y, h)``: (y_new, f_new), or None (the Python loop's turn)."""
-        sc = self._scalars()
+        sc = self._scalars(solver)
         if sc is None:
             return None
         n, K = solver.n_stages, solver.K
@@ -316,7 +321,7 @@ class CompiledStages:
 
     def dense(self, solver) -> bool:
         """The interpolant's extra stages into ``solver.K_ext``; False: the Python loop's turn."""
-        sc = self._scalars()
+        sc = self._scalars(solver)
         if sc is None:
             return False
         K, h, s0 = solver.K_ext, float(solver.h_previous), solver.n_stages + 1
