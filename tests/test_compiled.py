@@ -47,17 +47,31 @@ def _run(system, scenario, case, **kw):
     return [np.asarray(getattr(r, k)).tobytes() for k in FIELDS] + [r.nfev, r.to_csv()]
 
 
+def _sample_loads(be, inputs, Y, modes):
+    """(valid, nozzle loads, F12x, positions of the valid samples) of ``be.loads_at``."""
+    n = Y.shape[0]
+    controls = np.tile(inputs.u[:6], (n, 1))
+    nl, f12x, p = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
+    ok = be.loads_at(np.arange(n) * 0.02, Y, modes, controls, inputs.copy(), nl, f12x, p)
+    return ok.tolist(), nl[ok].tobytes(), f12x[ok].tobytes(), p[ok].tobytes()
+
+
+def _both_ways(system, python_loops, scenario, cases):
+    """Each case with the Python loops, then the compiled ones: the same bits, or the case."""
+    for c in cases:
+        python_loops(False)
+        want = _run(system, scenario, c)
+        python_loops(True)
+        assert _run(system, scenario, c) == want, c.name
+
+
 @needs_shim
 @pytest.mark.parametrize("name", ["fig4", "fig5a", "fig5b", "fig6a", "fig6b", "fig7"])
 def test_paper_cases_bit_for_bit(system, python_loops, name):
     """Every case of the paper's figures: samples, loads, F12x, positions, the CSV text and the
     right-hand-side count are the Python loops' (fig7 with the ALAS: its samples)."""
     sc = load_scenario(name)
-    for c in sc.cases:
-        python_loops(False)
-        want = _run(system, sc, c)
-        python_loops(True)
-        assert _run(system, sc, c) == want, c.name
+    _both_ways(system, python_loops, sc, sc.cases)
 
 
 @needs_shim
@@ -68,11 +82,7 @@ def test_wind_and_held_commands_bit_for_bit(system, python_loops):
     from dataclasses import replace
 
     sc = replace(load_scenario("environment"), horizon=6.0)
-    for c in sc.cases:
-        python_loops(False)
-        want = _run(system, sc, c)
-        python_loops(True)
-        assert _run(system, sc, c) == want, c.name
+    _both_ways(system, python_loops, sc, sc.cases)
 
 
 @needs_shim
@@ -80,19 +90,18 @@ def test_perturbed_starts_bit_for_bit(system, python_loops):
     """Sweep-like starts (displacements, velocities) through stick-slip switches."""
     from dataclasses import replace
 
-    sc = load_scenario("fig5b")
-    base = sc.cases[0]
+    sc = replace(load_scenario("fig5b"), horizon=8.0)
     rng = np.random.default_rng(18)
-    for _ in range(4):
-        case = replace(
-            base,
+    cases = [
+        replace(
+            sc.cases[0],
+            name=f"perturbed_{i}",
             displacement=(0.0, float(rng.uniform(0.0, 0.4)), float(rng.uniform(-0.5, 0.5))),
             velocity=(float(rng.uniform(-0.2, 0.2)), 0.0, 0.0),
         )
-        python_loops(False)
-        want = _run(system, replace(sc, horizon=8.0), case)
-        python_loops(True)
-        assert _run(system, replace(sc, horizon=8.0), case) == want
+        for i in range(4)
+    ]
+    _both_ways(system, python_loops, sc, cases)
 
 
 class _Run:
@@ -219,15 +228,12 @@ def test_sample_loads_mark_refused_modes_as_the_python_loop(system, python_loops
     Y[4] = np.nan
     modes = [("static", 0.0), ("moving", 1.0), ("moving", -1.0)] * 4
     modes[2], modes[5], modes[7] = ("sliding", 1.0), ("moving", "up"), ("moving",)
-    controls = np.tile(tr.inputs.u[:6], (n, 1))
     out = []
     for on in (False, True):
         python_loops(on)
-        nl, f12x, p = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
-        ok = be.loads_at(np.arange(n) * 0.02, Y, modes, controls, tr.inputs.copy(), nl, f12x, p)
-        out.append((ok.tolist(), nl[ok].tobytes(), f12x[ok].tobytes(), p[ok].tobytes()))
+        out.append(_sample_loads(be, tr.inputs, Y, modes))
     assert out[0] == out[1]
-    assert out[0][0].count(False) == 3
+    assert out[0][0].count(False) == 3  # the refused modes
 
 
 def test_off_without_a_build(monkeypatch):
@@ -343,12 +349,10 @@ def test_modes_of_other_types_behave_as_the_python_loop(system, python_loops, mo
     n = 4
     Y = np.tile(tr.y0, (n, 1))
     modes = [mode, ("static", 0.0), ("moving", 1.0), mode]
-    controls = np.tile(tr.inputs.u[:6], (n, 1))
     out = []
     for on in (False, True):
         python_loops(on)
-        nl, f12x, p = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
-        ok = be.loads_at(np.arange(n) * 0.02, Y, modes, controls, tr.inputs.copy(), nl, f12x, p)
+        loads = _sample_loads(be, tr.inputs, Y, modes)
         run = _Run(mode)
         try:  # the solver's first right-hand side (f0) is already the Python one's
             solver, _ = _solver(s.plant, tr.inputs, run, tr.y0.copy(), False)
@@ -359,7 +363,7 @@ def test_modes_of_other_types_behave_as_the_python_loop(system, python_loops, mo
             step = (solver.step(), solver.y.tobytes())
         except Exception as exc:  # noqa: BLE001 - compared, whatever it is
             step = (type(exc), str(exc))
-        out.append((ok.tolist(), nl[ok].tobytes(), f12x[ok].tobytes(), p[ok].tobytes(), step))
+        out.append((loads, step))
     assert out[0] == out[1]
 
 
