@@ -57,9 +57,12 @@ def children(pid: int) -> list:
         return []
 
 
+# cases long enough (~60 ms each with the compiled loops) that a signal sent after the first
+# rows lands while workers are inside cases, not between them or after the last (10 s cases,
+# ~10 ms each, let the sweep finish or a worker sit idle before the kill landed)
 SWEEP = """name = "kill"
 title = "worker kill"
-horizon_s = 10.0
+horizon_s = 60.0
 [grid]
 displacement_z_m = [-0.3, -0.2, -0.1, 0.1, 0.2, 0.3, 0.4, 0.5]
 """
