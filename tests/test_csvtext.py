@@ -53,6 +53,30 @@ def test_numbers_and_text_byte_identical():
     assert np.all(np.abs(x[fin] - cols[1][fin]) <= 5e-12 * np.abs(cols[1][fin]))
 
 
+def test_constant_columns_formatted_once_the_same_text():
+    """Columns of one value are formatted once into the row: the same bytes as cell by cell,
+    with a column of -0.0 beside one of 0.0 (other text: constant only bit for bit), a 0.0 in a
+    column of -0.0, constant nan, inf and huge values, constant text that needs quoting or holds
+    a %, a table of constant columns only, and an empty table."""
+    rng = np.random.default_rng(7)
+    n = 50
+    cols = [np.full(n, v) for v in (0.0, -0.0, np.nan, -np.inf, 1.7976931348623157e308, 0.1)]
+    mixed = np.full(n, -0.0)
+    mixed[17] = 0.0  # not constant: the row keeps its own cell
+    cols += [mixed, rng.normal(size=n), np.full(n, 3, dtype=np.int64)]
+    cols += [np.array(["a,b"] * n), np.array(["50%"] * n), np.array(["x"] * (n - 1) + ["y"])]
+    header = [f"c{i}" for i in range(len(cols))]
+    ref = _reference(header, cols)
+    for chunk_rows in (1, 7, 4096):
+        assert "".join(csv_chunks(header, cols, rows_per_chunk=chunk_rows)) == ref
+    const = [np.full(n, -0.0), np.array(["q%s"] * n), np.full(n, 2.5)]
+    for chunk_rows in (1, 7, 4096):
+        got = "".join(csv_chunks(["a", "b", "c"], const, rows_per_chunk=chunk_rows))
+        assert got == _reference(["a", "b", "c"], const)
+    empty = [np.zeros(0), np.array([], dtype=str)]
+    assert "".join(csv_chunks(["a", "b"], empty)) == "a,b\n"
+
+
 def test_simresult_csv_unchanged():
     """A run's CSV is the text of the old cell-by-cell writer (the 23 columns, degrees)."""
     from boomdyn.analysis.trim import trim

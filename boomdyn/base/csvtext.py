@@ -51,11 +51,34 @@ def csv_chunks(
     if any(c.ndim != 1 or len(c) != n for c in cols):
         raise ValueError("columns must be 1-D arrays of one length")
     yield ",".join(_quoted(str(h)) for h in header) + "\n"
-    row = ",".join(_field_format(c) for c in cols) + "\n"
-    text = [c.dtype.kind in "USO" for c in cols]
+    fields, varying = [], []
+    for c in cols:  # a column of one value (bit for bit) is formatted once, into the row format
+        fmt = _field_format(c)
+        if n and _constant(c):
+            fields.append(fmt % (c[0].item(),) if fmt != "%s" else _quoted(str(c[0])))
+            fields[-1] = fields[-1].replace("%", "%%")
+        else:
+            fields.append(fmt)
+            varying.append(c)
+    row = ",".join(fields) + "\n"
+    text = [c.dtype.kind in "USO" for c in varying]
     for a in range(0, n, rows_per_chunk):
         block = []
-        for c, is_text in zip(cols, text, strict=True):
+        for c, is_text in zip(varying, text, strict=True):
             part = c[a : a + rows_per_chunk]
             block.append([_quoted(str(s)) for s in part.tolist()] if is_text else part.tolist())
+        if not block:  # every column constant
+            yield (row % ()) * len(range(a, min(n, a + rows_per_chunk)))
+            continue
         yield "".join([row % r for r in zip(*block, strict=True)])
+
+
+def _constant(col: np.ndarray) -> bool:
+    """Whether every entry is the first, bit for bit (``-0.0`` is not ``0.0``: other text) or,
+    for text, equal."""
+    if col.dtype.kind == "f":
+        b = col.view(np.dtype(f"u{col.dtype.itemsize}"))
+        return bool(np.all(b == b[0]))
+    if col.dtype.kind in "iu":
+        return bool(np.all(col == col[0]))
+    return all(x == col[0] for x in col.tolist())
