@@ -7,7 +7,6 @@ integrator's steps; the rolling gust p_g enters as the spanwise gradient w += p_
 
 from __future__ import annotations
 
-import dataclasses
 from collections import OrderedDict
 
 import numpy as np
@@ -27,22 +26,23 @@ _RECORDS: OrderedDict = OrderedDict()
 
 def _record(params, seed: int, length: float, span: float, x0: float) -> tb.FrozenField:
     """``tb.frozen_field(params, seed, length, span, x0=x0, rates=False)`` (u, v, w, p_g: what
-    the source adds), synthesised once for the same
-    arguments while the record is among the newest :data:`RECORDS_MAX_BYTES` of records (the
-    synthesis is deterministic: a repeat would give the same bits). Each caller gets its own
-    copy of the coefficients, so that a source changed in place cannot change another's air."""
+    the source adds), synthesised once for the same arguments while the record is among the
+    newest :data:`RECORDS_MAX_BYTES` of records (the synthesis is deterministic: a repeat would
+    give the same bits). Its coefficients are read-only: sources share a record, and none can
+    change another's air (writing raises ``ValueError``)."""
     key = (params, int(seed), float(length), float(span), float(x0))
     field = _RECORDS.get(key)
     if field is not None:
         _RECORDS.move_to_end(key)
-        return dataclasses.replace(field, coef=field.coef.copy())
+        return field
     field = tb.frozen_field(params, seed, length, span, x0=x0, rates=False)  # q_g, r_g unused
+    field.coef.flags.writeable = False
     if field.coef.nbytes > RECORDS_MAX_BYTES:
         return field
     _RECORDS[key] = field
     while sum(f.coef.nbytes for f in _RECORDS.values()) > RECORDS_MAX_BYTES:
         _RECORDS.popitem(last=False)
-    return dataclasses.replace(field, coef=field.coef.copy())
+    return field
 
 
 class TurbulenceWind(AddingWindSource):
