@@ -72,8 +72,8 @@ def _numba_version_bytes() -> bytes:
 def source_hash() -> str:
     """SHA-256 (hex, first 16) over every .py file of boomdyn and aero (relative path and bytes),
     the numba, numpy and Python versions and the identity of the installed Pinocchio shim
-    (:mod:`boomdyn.base.native`, or none: a build links the shim its compiled loops call):
-    the identity an AOT build is valid for."""
+    (:mod:`boomdyn.base.native`, or none: a build made with the shim holds the compiled loops
+    that call it): the identity an AOT build is valid for."""
     import numpy as np
 
     from boomdyn.base.native import installed_identity

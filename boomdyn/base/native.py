@@ -189,7 +189,8 @@ def bind(model, data, fext) -> tuple:
 
 def register_for_jit() -> None:
     """Make the shim's C functions resolvable by numba's JIT (for kernels compiled in this
-    process that call them; an ahead-of-time build links the shim itself)."""
+    process that call them; an ahead-of-time build resolves them when its module loads, the
+    shim loaded globally first: :func:`preload`)."""
     mod = load()
     if mod is None:
         raise RuntimeError("pinshim is not built (python -m boomdyn.base.native)")

@@ -1,18 +1,23 @@
 """The stage and sample loops compiled together with their Pinocchio calls (issue 18).
 
-In still air with the inputs fixed over a segment (a paper case without controllers, a sweep
-case), DOP853's twelve stages of a step, its interpolant's three extra stages and the output
-samples' loads are loops around the Pinocchio backend's right-hand side. Here they are numba
-kernels that call Pinocchio's C++ through :mod:`boomdyn.base.native` (``pinshim``) and the
-same compiled kernels as the Python path (``_split``, the aerodynamics kernel, ``_assemble_*``,
-``_stage_state``, ``_sample_out``), in the same order: the same bits, without a Python call per
-right-hand side. ``tests/test_compiled.py`` checks them against the Python loops bit for bit.
+With the inputs sampled (fixed over a segment, or held commands slewing at their rate limits),
+in still air or in a wind whose sources compile (turbulence, the tanker's wake, gusts: the fused
+wind kernel), the stages of a step (DOP853's twelve, RK45's six), DOP853's three interpolant
+stages and the output samples' loads are loops around the Pinocchio backend's right-hand side.
+Here they are numba kernels that call Pinocchio's C++ through :mod:`boomdyn.base.native`
+(``pinshim``) and the same compiled kernels as the Python path (``_split``, the aerodynamics
+and fused wind kernels, ``_assemble_*``, ``_stage_state``, ``_sample_out``), in the same order,
+the held commands evaluated at each stage's time as ``ControlSystem.inputs_at`` does: the same
+bits, without a Python call per right-hand side. ``tests/test_compiled.py`` checks them against
+the Python loops bit for bit.
 
 Used only when all of these hold, else the Python loops run as before: the shim is built for
 this environment, numba is available, the AOT build (if in use) has these kernels, the backend's
-``rhs`` is not overridden, its aerodynamics source is the fused still-air one
-(:class:`~boomdyn.sim.aerosource.AeroSource` without an overriding ``fill_fext``) and the inputs
-carry no wind. ``BOOMDYN_NO_NATIVE=1`` turns them off.
+``rhs`` is the fast closure (not overridden or replaced) on the model it was built for, its
+aerodynamics source is the fused one (:class:`~boomdyn.sim.aerosource.AeroSource` without an
+overriding ``fill_fext``), a wind (if any) compiles, the inputs are of the types the fast path
+reads and the mode is given as the simulator gives it. Generic continuous controllers keep the
+Python stage loop. ``BOOMDYN_NO_NATIVE=1`` turns them off.
 
 The integrator meets them through a documented hook: a right-hand side ``fun`` may carry
 ``fun.compiled`` with ``stages(solver, t, y, h)`` and ``dense(solver)``
@@ -31,7 +36,8 @@ from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
 from boomdyn.sim.plant import _assemble_dy, _assemble_static, _sample_out, _split
 
 # the shim's C functions, for numba (set by __boomdyn_jit_globals__ when a kernel here is
-# compiled; an ahead-of-time build links the shim); never called from Python
+# compiled; an ahead-of-time build resolves them when its module loads, after the shim is
+# loaded globally: boomdyn.base.jit._load_aot); never called from Python
 bd_fk = bd_aba = bd_minv = bd_rnea = None
 
 
