@@ -55,8 +55,8 @@ def csv_chunks(
     for c in cols:  # a column of one value (bit for bit) is formatted once, into the row format
         fmt = _field_format(c)
         if n and _constant(c):
-            fields.append(fmt % (c[0].item(),) if fmt != "%s" else _quoted(str(c[0])))
-            fields[-1] = fields[-1].replace("%", "%%")
+            cell = fmt % (c[0].item(),) if fmt != "%s" else _quoted(str(c[0]))
+            fields.append(cell.replace("%", "%%"))
         else:
             fields.append(fmt)
             varying.append(c)
@@ -68,7 +68,7 @@ def csv_chunks(
             part = c[a : a + rows_per_chunk]
             block.append([_quoted(str(s)) for s in part.tolist()] if is_text else part.tolist())
         if not block:  # every column constant
-            yield (row % ()) * len(range(a, min(n, a + rows_per_chunk)))
+            yield (row % ()) * (min(n, a + rows_per_chunk) - a)
             continue
         yield "".join([row % r for r in zip(*block, strict=True)])
 

@@ -144,17 +144,15 @@ def _dense_stages(
 
 @njit
 def _sample_loads(
-    T, Y, valid, static, direction, controls, F0, Fk, HI, HD, wind, dy, nl, f12x, p,
+    T, Y, static, direction, controls, F0, Fk, HI, HD, wind, dy, nl, f12x, p,
     R_eb, R_r, F23_R, f12_B, p_NR_R,
     ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
     X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
 ):  # fmt: skip
-    """``PinocchioBackend.loads_at``'s loop: per valid sample k, the six channels into u, the
+    """``PinocchioBackend.loads_at``'s loop: per sample k, the six channels into u, the
     right-hand side at (T[k], Y[k]), the RNEA joint wrenches at its accelerations and row k of
     the loads (``plant._sample_out``)."""
     for k in range(Y.shape[0]):
-        if not valid[k]:
-            continue
         for i in range(6):
             u[i] = controls[k, i]
         _rhs(
@@ -216,13 +214,12 @@ def _plain_mode(mode):
 
 
 def bound_arguments(be, inputs):
-    """(context, wind, the arrays and the context's address the loops pass to the right-hand
-    side) of Pinocchio backend ``be`` with ``inputs``, or None where the compiled loops may not
-    stand in for ``be.rhs``: whoever passes the address holds the context (a capsule: the
-    address is valid while it lives);
-    another right-hand side (a subclass, a replaced method), no fused source (none, a subclass
-    overriding ``fill_fext``, a wind whose sources do not compile), or inputs of other types than
-    the fast path reads."""
+    """(context, wind, the arguments the loops pass on to :func:`_rhs`) of Pinocchio backend
+    ``be`` with ``inputs``; the arguments hold the context's address, valid while the context (a
+    capsule) lives: whoever passes them holds it. None where the compiled loops may not stand in
+    for ``be.rhs``: another right-hand side (a subclass, a replaced method, a swapped model), no
+    fused source (none, a subclass overriding ``fill_fext``, a wind whose sources do not
+    compile), or inputs of other types than the fast path reads."""
     from boomdyn.base import native
     from boomdyn.sim.aerosource import AeroSource
 
@@ -271,13 +268,8 @@ class CompiledStages:
     F12x)."""
 
     def __init__(self, be, inputs, bound, mode_of, cache, holds=()):
-        self.be, self.inputs, self.mode_of, self.cache, self.holds = (
-            be,
-            inputs,
-            mode_of,
-            cache,
-            holds,
-        )
+        self.be, self.inputs, self.mode_of = be, inputs, mode_of
+        self.cache, self.holds = cache, holds
         self._ctx, self.wind, self.args = bound  # the context lives as long as these stages
         self.bound_to = (be.aero, be.aero.boom.P, be.aero.receiver.P, inputs.wind)
         self.friction_of = be._hot.coupled
@@ -366,18 +358,19 @@ def sample_loads(be, t, Y, modes, controls, inputs, nl, f12x, p):
     if controls.shape != (Y.shape[0], 6) or T.ndim != 1:
         return None
     n = Y.shape[0]
-    valid, static, direction = np.ones(n, bool), np.zeros(n, bool), np.zeros(n)
+    static, direction = np.zeros(n, bool), np.zeros(n)
     for k, md in enumerate(modes):
         st, d = _plain_mode(md)
         if st is None:  # a mode the Python loop refuses or reads otherwise: its turn, whole
             return None
         static[k], direction[k] = st, d
-    m, fr = be.model, be._hot.coupled.friction
+    m = be._hot.coupled  # be.model (bound_arguments declines another)
+    fr = m.friction
     views = (m.v_R_eb, m.v_R_r, m.v_f_r, m.v_f_eb, m.geometry.p_NR_R)
     ctx, wind, args = bound  # ctx held until the call returns
     HI, HD = _NO_HOLDS
     jit.direct(_sample_loads)(
-        T, Y, valid, static, direction, controls, float(fr.F0), float(fr.Fk), HI, HD, wind,
+        T, Y, static, direction, controls, float(fr.F0), float(fr.Fk), HI, HD, wind,
         np.empty(12), nl, f12x, p, *views, *args,
     )  # fmt: skip
-    return valid
+    return np.ones(n, dtype=bool)  # every sample evaluated (a mode it cannot take: None above)

@@ -122,7 +122,8 @@ def _make_rhs(be: PinocchioBackend):
     """The Pinocchio backend's right-hand side as a closure over everything it reads (the
     model, data, views, buffers, Pinocchio's functions, the kernels of :class:`_HotPath`): a
     local read where an attribute lookup costs ~20 ns, at every call of a run."""
-    h, model = be._hot, be.model
+    h = be._hot
+    model = h.coupled  # the model the hot path was built on (its friction read at each call)
     M, D, il, ip, perm, qp, vp = h.M, h.D, h.il, h.ip, h.perm, h.qp, h.vp
     tau, zero6, fext, Minv, ddq = h.tau, h.zero6, h.fext, h.Minv, h.ddq
     fk, aba, minv = h.fk, h.aba, h.minv

@@ -539,7 +539,7 @@ def prune(dest: Path, current: str, keep: int = KEEP_BUILDS) -> list:
     return [t.stem for t in old]
 
 
-def _native_file(sigs: dict) -> str | None:
+def _shim_for(sigs: dict) -> str | None:
     """The file name of the Pinocchio shim (:mod:`boomdyn.base.native`) the exported kernels
     call (those of :mod:`boomdyn.sim.compiled`: recorded only where the shim is built), or None.
     The module is not linked against it (undefined symbols, resolved when it loads): the loader
@@ -582,7 +582,7 @@ def build(verbose: bool = True) -> Path | None:
         cc.verbose = False
         cc.compile()
         table = dict(validated=True, source_hash=digest, kernels=specs)
-        shim = _native_file(sigs)
+        shim = _shim_for(sigs)
         if shim is not None:
             table["native_file"] = shim
         checker = build_checker(tmp)
