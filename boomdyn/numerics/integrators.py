@@ -91,20 +91,8 @@ def _dense_head(y, y_old, f, K0, h, F):
 def _dense_grid(F, y_old, t_old, h, dt, k0, k1, out, r0):
     """:func:`_dense_eval` at the grid times k * dt, k0 <= k < k1, into rows r0... of out (the
     same operations as ``Dense.__call__`` for each)."""
-    n = y_old.shape[0]
-    m = F.shape[0]
     for k in range(k0, k1):
-        x = (k * dt - t_old) / h
-        row = r0 + k - k0
-        for i in range(n):
-            out[row, i] = 0.0
-        for j in range(m):
-            f = F[m - 1 - j]
-            fac = x if j % 2 == 0 else 1.0 - x
-            for i in range(n):
-                out[row, i] = (out[row, i] + f[i]) * fac
-        for i in range(n):
-            out[row, i] += y_old[i]
+        _dense_eval(F, y_old, (k * dt - t_old) / h, out[r0 + k - k0])
 
 
 @njit
@@ -175,7 +163,8 @@ class Dop853:
     ``fun`` may carry compiled stage loops as ``fun.compiled``, an object with
     ``stages(solver, t, y, h)`` (``_rk_step``'s result, or None) and ``dense(solver)`` (fills
     the interpolant's extra stages into ``K_ext``, or returns False); where they decline, the
-    Python loops here run (:mod:`boomdyn.sim.compiled` offers them for still-air cases).
+    Python loops here run (:mod:`boomdyn.sim.compiled` offers them for still air, fused wind
+    sources and held or slewing commands, for DOP853 and RK45).
     """
 
     def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
