@@ -152,6 +152,62 @@ def test_random_steps_bit_for_bit(system, mode):
         assert out[0] == out[1]
 
 
+@needs_shim
+def test_probe_right_hand_side_bit_for_bit(system):
+    """The switching function's probes (``CompiledStages.f12x``): F12x, the count and the held
+    commands at the probe's time are the plant's right-hand side's, for random states in every
+    plain mode, with boom commands slewing; the run's last-evaluation cache is left alone."""
+    from boomdyn.sim.controllers import ChannelHold
+    from boomdyn.sim.protocols import ChannelLimit
+
+    s, tr = system
+    rng = np.random.default_rng(11)
+    for mode in (("static", 0.0), ("moving", 1.0), ("moving", -1.0)):
+        run = _Run(mode)
+        hold = ChannelHold("boom_rudder", 0.01, ChannelLimit(-0.3, 0.3, 0.2))
+        hold.command_position(0.5, 0.25)  # slewing up at 0.2 rad/s from t = 0.5 s
+        holds = [hold]
+        inputs = tr.inputs.copy()
+        stages = compiled.compiled_stages(s.plant, lambda: run.mode, inputs, run.cache, holds)
+        solver, be = _solver(s.plant, inputs, run, tr.y0, False)
+        cache = {k: (v.copy() if hasattr(v, "copy") else v) for k, v in run.cache.items()}
+        for _ in range(8):
+            t, y = float(rng.uniform(0.0, 3.0)), tr.y0 + rng.normal(scale=0.02, size=12)
+            calls = be.calls
+            got = stages.f12x(solver, t, y)
+            u_got, n_got = inputs.u.copy(), be.calls - calls
+            inputs.u[hold.index] = hold.value(t)  # the held command at t, as inputs_at
+            want = s.plant.rhs(t, y, mode, inputs, np.empty(12))
+            assert (repr(got), type(got)) == (repr(want), type(want))
+            assert u_got.tobytes() == inputs.u.tobytes()
+            assert n_got == be.calls - calls - n_got == 1
+        assert run.cache.keys() == cache.keys()
+        assert all(np.array_equal(run.cache[k], cache[k]) for k in cache)
+    run.mode = ("sliding", 1.0)
+    assert stages.f12x(solver, 0.0, tr.y0.copy()) is None  # a mode it does not know
+
+
+@needs_shim
+def test_runs_probe_through_the_compiled_rhs(system, monkeypatch):
+    """A stick-slip case's switching-function probes and root search go through the compiled
+    right-hand side (none falls back to the plant's), and the AOT build in use exports it."""
+    from boomdyn.base import jit
+
+    if jit.aot_in_use():
+        assert jit.aot_exported(compiled._rhs)
+    taken, original = [], compiled.CompiledStages.f12x
+
+    def counted(self, solver, t, y):
+        out = original(self, solver, t, y)
+        taken.append(out is not None)
+        return out
+
+    monkeypatch.setattr(compiled.CompiledStages, "f12x", counted)
+    sc = load_scenario("fig5b")
+    _run(system, sc, sc.cases[-1])
+    assert len(taken) > 50 and all(taken)
+
+
 class _OwnRhs(PinocchioBackend):
     def rhs(self, t, y, mode, inputs, dy):
         return super().rhs(t, y, mode, inputs, dy)

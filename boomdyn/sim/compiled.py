@@ -275,6 +275,10 @@ class CompiledStages:
         self.friction_of = be._hot.coupled
         self._packed = (None, 0, _NO_HOLDS)  # (solver, its segment, the holds packed for it)
         self._stages, self._dense = jit.direct(_rk_stages), jit.direct(_dense_stages)
+        # the single right-hand side of the switching function's probes: where an AOT build in
+        # use does not export it (its workload made no probe), the Python one, never numba's JIT
+        self._rhs = jit.direct(_rhs) if not jit.aot_in_use() or jit.aot_exported(_rhs) else None
+        self._dy = np.empty(12)
 
     def _scalars(self, solver):
         """(static, direction, F0, Fk, HI, HD, wind) now, or None where the Python loop must run:
@@ -316,6 +320,17 @@ class CompiledStages:
         self.be.calls += n
         self._leave_cache(t + h, y_new, K[n], f12x if sc[0] else _F8(f12x))
         return y_new, K[n].copy()
+
+    def f12x(self, solver, t, y):
+        """F12x [N] of a fresh right-hand side at (t, y) (``Run.rhs_f12x``: the switching
+        function's probes and root search on the dense output), or None (the Python one's turn).
+        The run's last-evaluation cache is left alone, as the Python call leaves it."""
+        sc = self._scalars(solver) if self._rhs is not None else None
+        if sc is None or not _float_vector(y, 12):
+            return None
+        f12x = self._rhs(y, self._dy, float(t), *sc, *self.args)
+        self.be.calls += 1
+        return f12x if sc[0] else _F8(f12x)
 
     def dense(self, solver) -> bool:
         """The interpolant's extra stages into ``solver.K_ext``; False: the Python loop's turn."""

@@ -243,7 +243,12 @@ class _Run:
         return c.with_continuous(t, y, self.mode) if c.generic else c.inputs_at(t)
 
     def rhs_f12x(self, t, y) -> float:
-        """F12x [N] at (t, y) from a fresh right-hand side (counted as a plant call)."""
+        """F12x [N] at (t, y) from a fresh right-hand side (counted as a plant call): compiled
+        where the run's stages are (the same numbers), else the plant's."""
+        if self.compiled is not None:
+            f12x = self.compiled.f12x(self.solver, t, y)
+            if f12x is not None:
+                return f12x
         return self.plant.rhs(t, y[:12], self.mode, self.inputs(t, y), np.empty(12))
 
     def g_sw_at(self, t, y):
@@ -287,6 +292,7 @@ class _Run:
             holds = controls.holds
             f = fun if holds else fun_fixed
             f.compiled = compiled_stages(plant, lambda: self.mode, held, cache, holds)
+            self.compiled = f.compiled
 
         if controls.generic:
             return fun_states
@@ -314,6 +320,7 @@ class _Run:
             self.y = y = np.r_[y, c.initial_states(0.0, y, self.mode)]
         self.cache = {}
         self.reuse = False
+        self.compiled = None  # the compiled stage loops, where they apply (set by _make_fun)
         self.fun = self._make_fun(len(y))
         self.fixed_inputs = not (c.generic or c.holds)  # inputs(t, y) is c.held throughout
         n_grid = int(math.floor(self.t_final / opt.output_dt + 1e-9))
