@@ -168,7 +168,9 @@ def test_probe_right_hand_side_bit_for_bit(system):
         hold.command_position(0.5, 0.25)  # slewing up at 0.2 rad/s from t = 0.5 s
         holds = [hold]
         inputs = tr.inputs.copy()
-        stages = compiled.compiled_stages(s.plant, lambda: run.mode, inputs, run.cache, holds)
+        stages = compiled.compiled_stages(
+            s.plant, lambda run=run: run.mode, inputs, run.cache, holds
+        )
         solver, be = _solver(s.plant, inputs, run, tr.y0, False)
         cache = {k: (v.copy() if hasattr(v, "copy") else v) for k, v in run.cache.items()}
         for _ in range(8):

@@ -479,6 +479,59 @@ def test_owned_subfolders_removed_by_their_own_manifests(tmp_path):
     assert [x.name for x in (top / "fig5a").iterdir()] == ["mine.txt"]
 
 
+def test_files_claimed_ahead(tmp_path):
+    """claim_ahead (one manifest write for a run's files): the names are owned before any is
+    created, so a writer dying with one torn and one never begun leaves nothing the next writer
+    cannot clean; a user's file of a claimed name is claimed only when it is overwritten;
+    unsafe names and the manifest itself are never claimed."""
+    from boomdyn.base.io import TMP_PREFIX, OutputFolder, atomic_write_text, read_manifest
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "mine.csv").write_text("mine")
+    with OutputFolder(out, "test", "x") as f:
+        f.claim_ahead(["a.csv", "b.csv", "mine.csv", "../up.csv", "manifest.json", "."])
+        assert read_manifest(str(out))["files"] == ["a.csv", "b.csv"]
+        atomic_write_text(out / "a.csv", "a")
+        (out / f"{TMP_PREFIX}abcdefghb.csv").write_text("torn")  # b.csv's temporary, cut off
+    assert read_manifest(str(out))["files"] == ["a.csv", "b.csv"]
+    with OutputFolder(out, "test", "y") as f:
+        assert sorted(Path(p).name for p in f.removed) == [
+            f"{TMP_PREFIX}abcdefghb.csv",
+            "a.csv",
+            "manifest.json",
+        ]
+        f.claim_ahead(["mine.csv"])
+        assert read_manifest(str(out))["files"] == []
+        atomic_write_text(out / "mine.csv", "overwritten")  # claimed as it is written
+        assert read_manifest(str(out))["files"] == ["mine.csv"]
+    assert sorted(x.name for x in out.iterdir()) == ["manifest.json", "mine.csv"]
+
+
+def test_files_claimed_ahead_are_what_a_run_writes(tmp_path):
+    """scenario_files names exactly the files write_scenario writes, for every built-in scenario
+    (still air, turbulence, the tanker's wake) and for one with its figure: a run's manifest
+    owns no file it did not write, and claims every file it wrote."""
+    from dataclasses import replace
+
+    from boomdyn.analysis.trim import trim
+    from boomdyn.sim.system import System
+    from boomdyn.study import runner
+    from boomdyn.study.scenario import builtin_names, load_scenario
+
+    system = System.build()
+    tr = trim(system)
+    for name in [*builtin_names(), "fig4 with its figure"]:
+        plots = name.endswith("figure")
+        sc = load_scenario(name.split()[0])
+        sc = replace(sc, horizon=0.05, cases=sc.cases[:1] + sc.cases[-1:])
+        out = tmp_path / name.split()[0] / str(plots)
+        srun = runner.run_scenario(system, sc, tr)
+        runner.write_scenario(srun, out, plots=plots, fmt="svg")
+        written = sorted(p.name for p in out.iterdir())
+        assert sorted(runner.scenario_files(sc, plots, "svg")) == written, name
+
+
 def test_stale_temporaries_of_a_killed_writer_are_cleaned(tmp_path, capsys):
     """A writer SIGKILLed in the middle of a file (a real torn temporary and a lock file left
     behind): the next run takes the folder (the kernel dropped the dead writer's lock), removes

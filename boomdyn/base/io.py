@@ -294,6 +294,24 @@ class OutputFolder:
             self.files.add(name)
             self._write_manifest()
 
+    def claim_ahead(self, names) -> None:
+        """Claim, in one manifest write, the files (in this folder) a writer is about to write,
+        rather than one write per file as each is created. Only names not in the folder now: a
+        user's file of such a name is claimed when it is overwritten, as ever (a writer killed
+        before that leaves it to its user). A name claimed and then not written costs nothing
+        (its removal finds no file)."""
+        new = {
+            n
+            for n in names
+            if n not in self.files
+            and n != MANIFEST_NAME
+            and _plain_name(n)
+            and not os.path.lexists(os.path.join(self.path, n))
+        }
+        if new:
+            self.files |= new
+            self._write_manifest()
+
     def subfolder(self, name: str, command: str | None = None, sub_name: str | None = None):
         """An :class:`OutputFolder` for ``DIR/name``, recorded as owned by this one (enter it)."""
         if not _plain_name(name):

@@ -110,6 +110,9 @@ def _cmd_run(args, scen, out, child) -> int:
     with OutputFolder(out, "boomdyn run", scen.name) as folder:
         print(f"boomdyn run {scen.name}: {len(scen.cases)} cases -> {out}/", file=sys.stderr)
         _say_removed(folder)
+        from boomdyn.study.runner import scenario_files
+
+        folder.claim_ahead(scenario_files(scen, not args.no_plots, args.format))
         srun = _run_into(out, system, scen, tr, alas, live, args.no_plots, args.format, child)
     failed = [r.case.name for r in srun.runs if r.result.status == "failed"]
     return 1 if failed else 0
@@ -337,7 +340,7 @@ def cmd_study(args) -> int:
     from boomdyn.study.findings import GRADES, all_findings
     from boomdyn.study.flown import paper_scenarios, station_keeping_section
     from boomdyn.study.mechanisms import ratchet, study_extras
-    from boomdyn.study.runner import print_progress, run_scenario, write_scenario
+    from boomdyn.study.runner import print_progress, run_scenario, scenario_files, write_scenario
 
     tr = trim(system, raise_on_failure=True)
     signal.signal(signal.SIGTERM, terminate_as_exit)
@@ -349,8 +352,9 @@ def cmd_study(args) -> int:
         top = stack.enter_context(OutputFolder(out, "boomdyn study", "study"))
         print(f"boomdyn study: {len(scens)} scenarios, {total} cases -> {out}/", file=sys.stderr)
         _say_removed(top)
+        top.claim_ahead(["report.md", "findings.json"])
         for s in scens:
-            stack.enter_context(top.subfolder(s.name))
+            stack.enter_context(top.subfolder(s.name)).claim_ahead(scenario_files(s, fmt=fmt))
         for s in scens:
             sr = run_scenario(system, s, tr, progress=print_progress)
             write_scenario(sr, child_path(out, s.name), fmt=fmt)

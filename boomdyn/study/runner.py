@@ -263,6 +263,20 @@ def column(r: SimResult, name: str) -> np.ndarray:
     raise KeyError(name)
 
 
+def scenario_files(scenario: Scenario, plots: bool = True, fmt: str = "png") -> list:
+    """The names of the files :func:`write_scenario` (with :func:`write_case`) writes for
+    ``scenario``: what a writer claims ahead (:meth:`~boomdyn.base.io.OutputFolder.claim_ahead`)."""
+    cases = scenario.cases
+    names = [f"{c.name}.csv" for c in cases] + ["summary.json", "trim.json"]
+    if not all(c.environment.still for c in cases):
+        names.append("summary.md")
+    if any(c.environment.wake for c in cases):
+        names.append("trim_wake.json")
+    if plots:
+        names.append(f"{scenario.name}.{fmt}")
+    return names
+
+
 def write_case(run: CaseRun, out_dir: Path) -> None:
     """DIR/<case>.csv of one finished case (atomically)."""
     out_dir.mkdir(parents=True, exist_ok=True)
