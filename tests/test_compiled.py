@@ -10,7 +10,7 @@ import pytest
 
 from boomdyn.analysis.trim import trim
 from boomdyn.base import native
-from boomdyn.numerics.integrators import Dop853
+from boomdyn.numerics.integrators import Dop853, Rk45
 from boomdyn.sim import compiled
 from boomdyn.sim.aerosource import AeroSource
 from boomdyn.sim.plant import PinocchioBackend
@@ -112,7 +112,7 @@ class _Run:
         self.cache = {"y": np.empty(12), "dy": np.empty(12)}
 
 
-def _solver(plant, inputs, run, y0, compiled_on):
+def _solver(plant, inputs, run, y0, compiled_on, method=Dop853):
     be = plant.impl
     dy = run.cache["dy"]  # as the run's own: the cache holds the buffer the rhs writes
 
@@ -125,7 +125,7 @@ def _solver(plant, inputs, run, y0, compiled_on):
     if compiled_on:
         fun.compiled = compiled.compiled_stages(plant, lambda: run.mode, inputs, run.cache)
         assert fun.compiled is not None
-    return Dop853(fun, 0.0, y0, 10.0, 1e-9, 1e-9), be
+    return method(fun, 0.0, y0, 10.0, 1e-9, 1e-9), be
 
 
 @needs_shim
@@ -208,6 +208,67 @@ def test_runs_probe_through_the_compiled_rhs(system, monkeypatch):
     sc = load_scenario("fig5b")
     _run(system, sc, sc.cases[-1])
     assert len(taken) > 50 and all(taken)
+
+
+def _attempted(s, tr, mode, method, y0, h_abs, on):
+    """One step from y0 with first step h_abs: the solver's state, count, cache and message."""
+    run = _Run(mode)
+    solver, be = _solver(s.plant, tr.inputs, run, y0, on, method)
+    solver.h_abs = h_abs
+    taken = []
+    if on:  # the compiled attempts, and nothing else, made the step
+        step = solver._compiled.step
+        solver._compiled.step = lambda *a: taken.append(step(*a)) or taken[-1]
+    calls = be.calls
+    msg = solver.step()
+    assert [x is not None for x in taken] == ([True] if on else [])
+    c = run.cache
+    state = [solver.status, msg, solver.t, solver.h_abs, solver.h_previous, be.calls - calls]
+    if solver.status != "failed":
+        state += [solver.t_old, solver.y.tobytes(), solver.f.tobytes(), solver.K.tobytes()]
+    return state + [repr(c.get("t")), repr(c.get("f12x")), c["y"].tobytes(), c["dy"].tobytes()]
+
+
+@needs_shim
+@pytest.mark.parametrize("method", [Dop853, Rk45])
+@pytest.mark.parametrize("mode", [("static", 0.0), ("moving", 1.0)])
+def test_attempts_bit_for_bit(system, method, mode):
+    """The compiled attempts of a step (``CompiledStages.step``) against the Python ones: from
+    random states with first steps from 1e-4 s to 30 s (rejected attempts, a step cut at the
+    bound), and a state with a NaN (attempts shrinking to the collapse): the same state, step
+    sizes, counts, cache and message."""
+    s, tr = system
+    rng = np.random.default_rng(5)
+    rejected = 0
+    for h_abs in (1e-4, 0.05, 2.0, 30.0):
+        y0 = tr.y0 + rng.normal(scale=0.02, size=12)
+        want = _attempted(s, tr, mode, method, y0, h_abs, False)
+        assert _attempted(s, tr, mode, method, y0, h_abs, True) == want
+        rejected += want[5] > (12 if method is Dop853 else 6)  # calls: one attempt's stages
+    assert rejected >= 1  # some attempts were rejected
+    bad = tr.y0.copy()
+    bad[3] = np.nan
+    want = _attempted(s, tr, mode, method, bad, 0.05, False)
+    assert want[0] == "failed" and "collapsed" in want[1]  # shrunk by 10 until below 1e-10 s
+    assert _attempted(s, tr, mode, method, bad, 0.05, True) == want
+
+
+@needs_shim
+def test_runs_step_through_the_compiled_attempts(system, monkeypatch):
+    """Every step of a stick-slip case (DOP853) and of an ALAS case (RK45, slewing commands) is
+    attempted compiled: none falls back to the Python loop."""
+    taken, original = [], compiled.CompiledStages.step
+
+    def counted(self, *a):
+        out = original(self, *a)
+        taken.append(out is not None)
+        return out
+
+    monkeypatch.setattr(compiled.CompiledStages, "step", counted)
+    for name, case in (("fig5b", -1), ("fig7", -1)):
+        sc = load_scenario(name)
+        _run(system, sc, sc.cases[case])
+    assert len(taken) > 200 and all(taken)
 
 
 class _OwnRhs(PinocchioBackend):

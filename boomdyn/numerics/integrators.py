@@ -21,6 +21,8 @@ from boomdyn.base.jit import direct, njit
 from boomdyn.numerics import rk_tables as _T
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+#: how a step's attempts ended (``Dop853._attempts``, ``fun.compiled.step``)
+ACCEPTED, COLLAPSED, NON_FINITE = 0, 1, 2
 #: smallest step [s]: nothing in the coupled system is faster than microseconds, so a step that
 #: collapses below this is a failure (a singularity), reported at once instead of after ~1e5
 #: ever-shorter steps down to scipy's 10-ulp floor
@@ -161,10 +163,11 @@ class Dop853:
     h_abs, step(), dense_output(), restart()``.
 
     ``fun`` may carry compiled stage loops as ``fun.compiled``, an object with
-    ``stages(solver, t, y, h)`` (``_rk_step``'s result, or None) and ``dense(solver)`` (fills
-    the interpolant's extra stages into ``K_ext``, or returns False); where they decline, the
-    Python loops here run (:mod:`boomdyn.sim.compiled` offers them for still air, fused wind
-    sources and held or slewing commands, for DOP853 and RK45).
+    ``stages(solver, t, y, h)`` (``_rk_step``'s result, or None), ``dense(solver)`` (fills
+    the interpolant's extra stages into ``K_ext``, or returns False) and, optionally,
+    ``step(solver, t, y, h_abs, min_step)`` (:meth:`_attempts`'s result, or None); where they
+    decline, the Python loops here run (:mod:`boomdyn.sim.compiled` offers them for still air,
+    fused wind sources and held or slewing commands, for DOP853 and RK45).
     """
 
     def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
@@ -226,21 +229,46 @@ class Dop853:
         return y_new, K[-1].copy()
 
     def step(self):
-        """One accepted step (scipy's step-size control); returns None or a failure message."""
+        """One accepted step (scipy's step-size control); returns None or a failure message.
+
+        The attempts run in ``fun.compiled.step`` where it takes them (the same operations,
+        compiled around the stages), else in :meth:`_attempts`."""
         if self.t >= self.t_bound:
             self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
             return None
         t, y = self.t, self.y
         min_step = max(10 * abs(math.nextafter(t, math.inf) - t), MIN_STEP)
         h_abs = max(self.h_abs, min_step)
+        attempts = getattr(self._compiled, "step", None)
+        got = None if attempts is None else attempts(self, t, y, h_abs, min_step)
+        code, t_new, h, h_abs, y_new, f_new = got or self._attempts(t, y, h_abs, min_step)
+        if code == COLLAPSED:
+            self.status = "failed"
+            return (
+                f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s "
+                f"(a singularity or a discontinuity the solver cannot pass)"
+            )
+        if code == NON_FINITE:
+            self.status = "failed"
+            return (
+                f"non-finite right-hand side at t = {t:.9g} s (within {h_abs:.1e} s "
+                f"of the last accepted state)"
+            )
+        self.h_previous, self.y_old, self._dense = h, y, None
+        self.t_old, self.t, self.y, self.h_abs, self.f = t, t_new, y_new, h_abs, f_new
+        if self.t >= self.t_bound:
+            self.status = "finished"
+        return None
+
+    def _attempts(self, t, y, h_abs, min_step):
+        """Attempts from (t, y) with step h_abs until one is accepted: (ACCEPTED, t_new, h, the
+        next step's h_abs, y_new, f_new), or (COLLAPSED or NON_FINITE, ...) with h_abs the last
+        attempt's."""
         rejected = False
+        exponent = -1 / (self._order + 1)
         while True:
             if h_abs < min_step:
-                self.status = "failed"
-                return (
-                    f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s "
-                    f"(a singularity or a discontinuity the solver cannot pass)"
-                )
+                return COLLAPSED, None, None, h_abs, None, None
             t_new = min(t + h_abs, self.t_bound)
             h = t_new - t
             h_abs = abs(h)
@@ -252,28 +280,14 @@ class Dop853:
                     h_abs *= 0.1
                     rejected = True
                     continue
-                self.status = "failed"
-                return (
-                    f"non-finite right-hand side at t = {t:.9g} s (within {h_abs:.1e} s "
-                    f"of the last accepted state)"
-                )
+                return NON_FINITE, None, None, h_abs, None, None
             if err < 1:
-                factor = (
-                    MAX_FACTOR
-                    if err == 0
-                    else min(MAX_FACTOR, SAFETY * err ** (-1 / (self._order + 1)))
-                )
+                factor = MAX_FACTOR if err == 0 else min(MAX_FACTOR, SAFETY * err**exponent)
                 if rejected:
                     factor = min(1.0, factor)
-                h_abs *= factor
-                break
-            h_abs *= max(MIN_FACTOR, SAFETY * err ** (-1 / (self._order + 1)))
+                return ACCEPTED, t_new, h, h_abs * factor, y_new, f_new
+            h_abs *= max(MIN_FACTOR, SAFETY * err**exponent)
             rejected = True
-        self.h_previous, self.y_old, self._dense = h, y, None
-        self.t_old, self.t, self.y, self.h_abs, self.f = t, t_new, y_new, h_abs, f_new
-        if self.t >= self.t_bound:
-            self.status = "finished"
-        return None
 
     def dense_output(self) -> Dense:
         """The interpolant over the last step, made once per step (its three extra stages are

@@ -27,11 +27,26 @@ Python loop.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from boomdyn.base import jit
 from boomdyn.base.jit import njit
-from boomdyn.numerics.integrators import _stage_state
+from boomdyn.numerics.integrators import (
+    ACCEPTED,
+    COLLAPSED,
+    MAX_FACTOR,
+    MIN_FACTOR,
+    MIN_STEP,
+    NON_FINITE,
+    SAFETY,
+    Dop853,
+    Rk45,
+    _error_norm,
+    _rms_error_norm,
+    _stage_state,
+)
 from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
 from boomdyn.sim.plant import _assemble_dy, _assemble_static, _sample_out, _split
 
@@ -123,6 +138,58 @@ def _rk_stages(
 
 
 @njit
+def _rk_attempts(
+    y, f, t, h_abs, t_bound, min_step, exponent, dop, E5, E3, E, rtol, atol, out,
+    K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """``Dop853._attempts``: attempts of :func:`_rk_stages` from (t, y) with step h_abs until
+    one is accepted, with the method's error norm (``dop``: DOP853's 5th/3rd-order one, else
+    RK45's RMS one) and scipy's step-size control, the same operations in the same order.
+    Returns ACCEPTED, COLLAPSED or NON_FINITE; out = (t_new, h, h_abs, F12x, attempts) of the
+    last attempt (h_abs: the next step's when accepted)."""
+    rejected = False
+    attempts = 0
+    t_new, h, f12, code = t, 0.0, 0.0, ACCEPTED
+    while True:
+        if h_abs < min_step:
+            code = COLLAPSED
+            break
+        t_new = min(t + h_abs, t_bound)
+        h = t_new - t
+        h_abs = abs(h)
+        f12 = _rk_stages(
+            y, f, t, h, K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
+            ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+            omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
+            WP, TS,
+        )  # fmt: skip
+        attempts += 1
+        if dop:
+            err = _error_norm(K_st, E5, E3, h, y, y_new, rtol, atol)
+        else:
+            err = _rms_error_norm(K_st, E, h, y, y_new, rtol, atol)
+        if not math.isfinite(err):
+            if h_abs > max(MIN_STEP, 1e-9 * abs(t)):
+                h_abs *= 0.1
+                rejected = True
+                continue
+            code = NON_FINITE
+            break
+        if err < 1.0:
+            factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err**exponent)
+            if rejected:
+                factor = min(1.0, factor)
+            h_abs = h_abs * factor
+            break
+        h_abs *= max(MIN_FACTOR, SAFETY * err**exponent)
+        rejected = True
+    out[0], out[1], out[2], out[3], out[4] = t_new, h, h_abs, f12, attempts
+    return code
+
+
+@njit
 def _dense_stages(
     y_old, K_st, A_extra, C_extra, s0, t_old, h, ys, static, direction, F0, Fk, HI, HD, wind,
     ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
@@ -166,7 +233,16 @@ def _sample_loads(
 
 
 # ------------------------------------------------------------------ when and how they are used
-_KERNELS = (_rk_stages, _dense_stages, _sample_loads)
+_KERNELS = (_rk_attempts, _dense_stages, _sample_loads)
+
+
+def _optional(kernel):
+    """``kernel`` for a direct call, or None where an AOT build in use does not export it (its
+    workload never called it from Python: compiled into its callers only); then the Python
+    loop runs, never numba's JIT."""
+    return jit.direct(kernel) if not jit.aot_in_use() or jit.aot_exported(kernel) else None
+
+
 _AVAILABLE: list = []
 
 
@@ -195,6 +271,9 @@ def _float_vector(x, n: int):
 
 
 _NO_HOLDS = (np.zeros(0, np.int64), np.zeros((0, 5)))
+_NO_E = np.zeros(0)  # the error-norm table a method does not use
+#: the solvers whose attempts :func:`_rk_attempts` makes: True for DOP853's error norm
+_METHODS = {Dop853: True, Rk45: False}
 #: the Python right-hand side's F12x type when moving (-tau_l: a numpy float); static: a float
 _F8 = np.float64
 _DIRECTIONS = (int, float, np.float64)
@@ -274,10 +353,11 @@ class CompiledStages:
         self.bound_to = (be.aero, be.aero.boom.P, be.aero.receiver.P, inputs.wind)
         self.friction_of = be._hot.coupled
         self._packed = (None, 0, _NO_HOLDS)  # (solver, its segment, the holds packed for it)
-        self._stages, self._dense = jit.direct(_rk_stages), jit.direct(_dense_stages)
-        # the single right-hand side of the switching function's probes: where an AOT build in
-        # use does not export it (its workload made no probe), the Python one, never numba's JIT
-        self._rhs = jit.direct(_rhs) if not jit.aot_in_use() or jit.aot_exported(_rhs) else None
+        self._attempts, self._dense = jit.direct(_rk_attempts), jit.direct(_dense_stages)
+        self._out = np.empty(5)
+        # one step's stages (a step the attempts decline) and one right-hand side (the
+        # switching function's probes): where a build does not export them, the Python ones
+        self._stages, self._rhs = _optional(_rk_stages), _optional(_rhs)
         self._dy = np.empty(12)
 
     def _scalars(self, solver):
@@ -308,7 +388,7 @@ class CompiledStages:
 
     def stages(self, solver, t, y, h):
         """``solver._rk_step(t, y, h)``: (y_new, f_new), or None (the Python loop's turn)."""
-        sc = self._scalars(solver)
+        sc = self._scalars(solver) if self._stages is not None else None
         if sc is None:
             return None
         n, K = solver.n_stages, solver.K
@@ -320,6 +400,31 @@ class CompiledStages:
         self.be.calls += n
         self._leave_cache(t + h, y_new, K[n], f12x if sc[0] else _F8(f12x))
         return y_new, K[n].copy()
+
+    def step(self, solver, t, y, h_abs, min_step):
+        """``solver._attempts(t, y, h_abs, min_step)`` compiled, or None (the Python loop's
+        turn: another solver class, a bound or time that is no float, an unknown mode)."""
+        method = _METHODS.get(type(solver))
+        if method is None or type(solver.t_bound) is not float or type(t) is not float:
+            return None
+        sc = self._scalars(solver)
+        if sc is None:
+            return None
+        n, K, out = solver.n_stages, solver.K, self._out
+        E5, E3, E = (solver.E5, solver.E3, _NO_E) if method else (_NO_E, _NO_E, solver.E)
+        y_new = np.empty_like(y)
+        code = self._attempts(
+            y, solver.f, t, float(h_abs), solver.t_bound, float(min_step), -1 / (solver._order + 1),
+            method, E5, E3, E, solver.rtol, solver.atol, out, K, solver.A, solver.B, solver.C,
+            n, solver._ys, y_new, *sc, *self.args,
+        )  # fmt: skip
+        t_new, h, h_abs, f12x, attempts = out.tolist()
+        self.be.calls += n * int(attempts)
+        if attempts:  # as the last attempt's stages left it
+            self._leave_cache(t + h, y_new, K[n], f12x if sc[0] else _F8(f12x))
+        if code != ACCEPTED:
+            return code, None, None, h_abs, None, None
+        return code, t_new, h, h_abs, y_new, K[n].copy()
 
     def f12x(self, solver, t, y):
         """F12x [N] of a fresh right-hand side at (t, y) (``Run.rhs_f12x``: the switching
