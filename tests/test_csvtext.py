@@ -41,7 +41,10 @@ def test_numbers_and_text_byte_identical():
     cols = [_hard_floats(rng, n) for _ in range(5)]
     words = np.array(["static", "moving", "a,b", 'say "hi"', "two\nlines", "", " x "])
     cols.insert(2, words[rng.integers(0, len(words), n)])
-    header = ["t_s", "a", "eb_state", "b", "c,d", "e"]
+    # equal values of other texts (1, True, 1.0; 0.0, -0.0): each written as its own text
+    mixed = np.array([1, True, 1.0, 0.0, -0.0, "1", None], dtype=object)
+    cols.append(mixed[rng.integers(0, len(mixed), n)])
+    header = ["t_s", "a", "eb_state", "b", "c,d", "e", "mixed"]
     ref = _reference(header, cols)
     for chunk_rows in (1, 7, 4096):
         got = "".join(csv_chunks(header, cols, rows_per_chunk=chunk_rows))

@@ -506,6 +506,12 @@ def test_files_claimed_ahead(tmp_path):
         atomic_write_text(out / "mine.csv", "overwritten")  # claimed as it is written
         assert read_manifest(str(out))["files"] == ["mine.csv"]
     assert sorted(x.name for x in out.iterdir()) == ["manifest.json", "mine.csv"]
+    (out / "user.csv").write_text("mine")
+    with OutputFolder(out, "test", "z", ahead=["c.csv", "mine.csv", "user.csv"]):
+        # claimed in the manifest the folder starts with: the previous writer's mine.csv was
+        # removed first, the user's file is not claimed
+        assert read_manifest(str(out))["files"] == ["c.csv", "mine.csv"]
+    assert sorted(x.name for x in out.iterdir()) == ["manifest.json", "user.csv"]
 
 
 def test_files_claimed_ahead_are_what_a_run_writes(tmp_path):

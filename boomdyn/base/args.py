@@ -11,6 +11,19 @@ from pathlib import Path
 
 from boomdyn.base.errors import ConfigError
 
+#: the figure file formats of every command that draws figures
+PLOT_FORMATS = ("png", "svg", "pdf")
+
+
+def add_format_option(parser) -> None:
+    """The ``--format`` option of every command that draws figures (run, study, sweep)."""
+    parser.add_argument(
+        "--format",
+        choices=PLOT_FORMATS,
+        default="png",
+        help="figure file format: png (default), svg or pdf",
+    )
+
 
 def whole_number(lo: int, hi: int | None = None):
     """argparse type: an integer in [lo, hi] (no upper bound when ``hi`` is None)."""

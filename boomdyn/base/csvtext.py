@@ -27,6 +27,15 @@ def _quoted(s: str) -> str:
     return s
 
 
+def _quoted_all(values: list) -> list:
+    """:func:`_quoted` of each value's text, each distinct text quoted once (a state column
+    holds a few words over thousands of rows)."""
+    quoted: dict = {}
+    return [
+        quoted[t] if t in quoted else quoted.setdefault(t, _quoted(t)) for t in map(str, values)
+    ]
+
+
 def _field_format(col: np.ndarray) -> str:
     if col.dtype.kind in "fiu":
         return "%.12g"
@@ -66,7 +75,7 @@ def csv_chunks(
         block = []
         for c, is_text in zip(varying, text, strict=True):
             part = c[a : a + rows_per_chunk]
-            block.append([_quoted(str(s)) for s in part.tolist()] if is_text else part.tolist())
+            block.append(_quoted_all(part.tolist()) if is_text else part.tolist())
         if not block:  # every column constant
             yield (row % ()) * (min(n, a + rows_per_chunk) - a)
             continue

@@ -258,11 +258,14 @@ class OutputFolder:
     resume : a writer that continues its own earlier work (a Monte Carlo campaign): when the
         previous writer was the same command with the same name, its files are kept (and stay
         owned) and only its stale temporaries are removed
+    ahead : names of files the writer will write, claimed in the manifest the folder starts
+        with (:meth:`claim_ahead`)
     """
 
-    def __init__(self, path, command: str, name: str, flag: str = "--out", resume=False):
+    def __init__(self, path, command: str, name: str, flag: str = "--out", resume=False, ahead=()):
         self.path = os.path.abspath(os.fspath(path))
         self.command, self.name, self.flag, self.resume = command, name, flag, resume
+        self.ahead = tuple(ahead)
         self.files: set = set()
         self.folders: set = set()
         self._fd = None
@@ -296,11 +299,18 @@ class OutputFolder:
 
     def claim_ahead(self, names) -> None:
         """Claim, in one manifest write, the files (in this folder) a writer is about to write,
-        rather than one write per file as each is created. Only names not in the folder now: a
-        user's file of such a name is claimed when it is overwritten, as ever (a writer killed
-        before that leaves it to its user). A name claimed and then not written costs nothing
-        (its removal finds no file)."""
-        new = {
+        rather than one write per file as each is created (``ahead``: the same, in the manifest
+        the folder starts with). Only names not in the folder now: a user's file of such a name
+        is claimed when it is overwritten, as ever (a writer killed before that leaves it to its
+        user). A name claimed and then not written costs nothing (its removal finds no file)."""
+        new = self._unclaimed(names)
+        if new:
+            self.files |= new
+            self._write_manifest()
+
+    def _unclaimed(self, names) -> set:
+        """The plain names of ``names`` not claimed yet and not in the folder."""
+        return {
             n
             for n in names
             if n not in self.files
@@ -308,9 +318,6 @@ class OutputFolder:
             and _plain_name(n)
             and not os.path.lexists(os.path.join(self.path, n))
         }
-        if new:
-            self.files |= new
-            self._write_manifest()
 
     def subfolder(self, name: str, command: str | None = None, sub_name: str | None = None):
         """An :class:`OutputFolder` for ``DIR/name``, recorded as owned by this one (enter it)."""
@@ -347,6 +354,7 @@ class OutputFolder:
                 self.removed = _remove_files(self.path, lambda n: _stale_temporary(n, owned))
             else:
                 self.removed = remove_owned(self.path, self.flag)
+            self.files |= self._unclaimed(self.ahead)
             self._write_manifest()
         except BaseException:
             self._unlock()

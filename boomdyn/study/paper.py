@@ -10,9 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from boomdyn.base.args import check_free_space, check_writable_dir, terminate_as_exit
+from boomdyn.base.args import (
+    add_format_option,
+    check_free_space,
+    check_writable_dir,
+    terminate_as_exit,
+)
 from boomdyn.base.io import OutputFolder, atomic_write_json, atomic_write_text
-from boomdyn.study.plots import add_format_option
 from boomdyn.study.scenario import builtin_names, child_path, csv_bytes, load_scenario
 
 PAPER_TRIM = dict(theta_deg=33.7, theta_t_deg=32.1, l_m=0.92)
@@ -107,12 +111,12 @@ def _cmd_run(args, scen, out, child) -> int:
 
         live = LiveView(system.model)
     signal.signal(signal.SIGTERM, terminate_as_exit)
-    with OutputFolder(out, "boomdyn run", scen.name) as folder:
+    from boomdyn.study.runner import scenario_files
+
+    files = scenario_files(scen, not args.no_plots, args.format)
+    with OutputFolder(out, "boomdyn run", scen.name, ahead=files) as folder:
         print(f"boomdyn run {scen.name}: {len(scen.cases)} cases -> {out}/", file=sys.stderr)
         _say_removed(folder)
-        from boomdyn.study.runner import scenario_files
-
-        folder.claim_ahead(scenario_files(scen, not args.no_plots, args.format))
         srun = _run_into(out, system, scen, tr, alas, live, args.no_plots, args.format, child)
     failed = [r.case.name for r in srun.runs if r.result.status == "failed"]
     return 1 if failed else 0

@@ -16,20 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from boomdyn.base.args import PLOT_FORMATS
 from boomdyn.base.io import atomic_writer
 
-PLOT_FORMATS = ("png", "svg", "pdf")
 DPI = 150
-
-
-def add_format_option(parser) -> None:
-    """The ``--format`` option of every command that draws figures (run, study, sweep)."""
-    parser.add_argument(
-        "--format",
-        choices=PLOT_FORMATS,
-        default="png",
-        help="figure file format: png (default), svg or pdf",
-    )
 
 
 #: a channel whose samples are all within this of zero in every case, in the CSV's units (N,

@@ -43,10 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-from boomdyn.base.args import whole_number
+from boomdyn.base.args import add_format_option, whole_number
 from boomdyn.base.errors import ConfigError
 from boomdyn.base.params import read_toml
-from boomdyn.study.plots import add_format_option
 from boomdyn.study.scenario import (
     CASE_DEFAULTS,
     MAX_SAMPLES_PER_RUN,
