@@ -271,6 +271,7 @@ def _float_vector(x, n: int):
 
 
 _NO_HOLDS = (np.zeros(0, np.int64), np.zeros((0, 5)))
+_NOT_A_MODE = object()  # is no sample's mode
 _NO_E = np.zeros(0)  # the error-norm table a method does not use
 #: the solvers whose attempts :func:`_rk_attempts` makes: True for DOP853's error norm
 _METHODS = {Dop853: True, Rk45: False}
@@ -479,8 +480,10 @@ def sample_loads(be, t, Y, modes, controls, inputs, nl, f12x, p):
         return None
     n = Y.shape[0]
     static, direction = np.zeros(n, bool), np.zeros(n)
+    md_prev, st, d = _NOT_A_MODE, None, None
     for k, md in enumerate(modes):
-        st, d = _plain_mode(md)
+        if md is not md_prev:  # samples between events share their mode's object
+            md_prev, (st, d) = md, _plain_mode(md)
         if st is None:  # a mode the Python loop refuses or reads otherwise: its turn, whole
             return None
         static[k], direction[k] = st, d
