@@ -272,6 +272,8 @@ def environment_sources(env: Environment, system, horizon_s: float) -> list:
     """The wind sources of ``env`` for a run of ``horizon_s`` [s] of ``system`` (empty: still
     air). The turbulence record covers the run; the gust's front reaches the receiver's CG at
     ``gust_start``; the rolling gust is referred to the receiver's trim station."""
+    if env.still:  # nothing to build (and the wind modules not imported)
+        return []
     from boomdyn.sim.wind_gust import GustWind
     from boomdyn.sim.wind_turbulence import TurbulenceWind
 

@@ -136,27 +136,37 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None):
     drawn by ``child``, a :class:`~boomdyn.study.plotfork.FigureChild`, if given)."""
     from boomdyn.study.runner import (
         ScenarioRun,
+        case_summary,
         print_progress,
         run_scenario,
         write_case,
         write_scenario,
     )
 
-    done, texts = [], {}  # the finished cases; the texts of the files refreshed after each
+    # the finished cases, their summary rows, the texts of the files refreshed after each
+    done, rows, texts = [], [], {}
 
     def progress(scenario, k, run):
         print_progress(scenario, k, run)
         done.append(run)
+        rows.append(case_summary(run))
         write_case(run, out)  # a finished case is on disk at once, its CSV written once
         srun = ScenarioRun(scenario, tr, list(done))
-        write_scenario(srun, out, plots=False, csvs=False, written=texts)
+        write_scenario(srun, out, plots=False, csvs=False, written=texts, rows=list(rows))
 
     try:
         srun = run_scenario(
             system, scen, tr, progress=progress, alas=alas, live=live.callback if live else None
         )
         write_scenario(
-            srun, out, plots=not no_plots, fmt=fmt, csvs=False, written=texts, figure=child
+            srun,
+            out,
+            plots=not no_plots,
+            fmt=fmt,
+            csvs=False,
+            written=texts,
+            figure=child,
+            rows=rows if len(rows) == len(srun.runs) else None,
         )
         if live is not None and sys.stdin.isatty():
             print("run finished; the viewer stays open: Ctrl-C to close it", file=sys.stderr)

@@ -214,24 +214,24 @@ def load_statistics(r: SimResult) -> dict:
 
 def summary(srun: ScenarioRun) -> list:
     """summary.json content: one entry per case (degrees and units in the names)."""
-    out = []
-    for run in srun.runs:
-        r = run.result
-        events, reversals = case_events(r)
-        out.append(
-            dict(
-                case=run.case.name,
-                status=r.status,
-                message=r.message,
-                events=events,
-                reversals=reversals,
-                t_end_s=float(r.t[-1]),
-                **load_statistics(r),
-                right_hand_side_calls=int(r.nfev),
-                **environment_summary(run.case.environment),
-            )
-        )
-    return out
+    return [case_summary(run) for run in srun.runs]
+
+
+def case_summary(run: CaseRun) -> dict:
+    """One case's entry of summary.json."""
+    r = run.result
+    events, reversals = case_events(r)
+    return dict(
+        case=run.case.name,
+        status=r.status,
+        message=r.message,
+        events=events,
+        reversals=reversals,
+        t_end_s=float(r.t[-1]),
+        **load_statistics(r),
+        right_hand_side_calls=int(r.nfev),
+        **environment_summary(run.case.environment),
+    )
 
 
 def column(r: SimResult, name: str) -> np.ndarray:
@@ -291,6 +291,7 @@ def write_scenario(
     csvs: bool = True,
     written: dict | None = None,
     figure=None,
+    rows: list | None = None,
 ) -> None:
     """DIR/<case>.csv for each case (unless ``csvs`` is false: written by :func:`write_case` as
     each case ended), DIR/summary.json (a list of cases), DIR/trim.json and DIR/<scenario>.<fmt>
@@ -298,12 +299,13 @@ def write_scenario(
     texts this run last wrote, by path (a run refreshing its files after each case passes one
     dict): a file whose text has not changed since is not written again. ``figure``: a
     :class:`~boomdyn.study.plotfork.FigureChild` that draws the figure (else, or if it fails,
-    it is drawn here: the same bytes)."""
+    it is drawn here: the same bytes). ``rows``: :func:`summary` of ``srun``, where the caller
+    keeps it (a run refreshing its files adds each case's row once)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if csvs:
         for run in srun.runs:
             write_case(run, out_dir)
-    rows = summary(srun)
+    rows = summary(srun) if rows is None else rows
     files = {out_dir / "summary.json": json_text(rows), out_dir / "trim.json": None}
     cases = [run.case for run in srun.runs]
     if not all(c.environment.still for c in cases):  # still-air scenarios keep their files
