@@ -112,7 +112,7 @@ class _Run:
         self.cache = {"y": np.empty(12), "dy": np.empty(12)}
 
 
-def _solver(plant, inputs, run, y0, compiled_on, method=Dop853):
+def _solver(plant, inputs, run, y0, compiled_on, method=Dop853, t0=0.0):
     be = plant.impl
     dy = run.cache["dy"]  # as the run's own: the cache holds the buffer the rhs writes
 
@@ -125,7 +125,7 @@ def _solver(plant, inputs, run, y0, compiled_on, method=Dop853):
     if compiled_on:
         fun.compiled = compiled.compiled_stages(plant, lambda: run.mode, inputs, run.cache)
         assert fun.compiled is not None
-    return method(fun, 0.0, y0, 10.0, 1e-9, 1e-9), be
+    return method(fun, t0, y0, t0 + 10.0, 1e-9, 1e-9), be
 
 
 @needs_shim
@@ -210,10 +210,11 @@ def test_runs_probe_through_the_compiled_rhs(system, monkeypatch):
     assert len(taken) > 50 and all(taken)
 
 
-def _attempted(s, tr, mode, method, y0, h_abs, on):
-    """One step from y0 with first step h_abs: the solver's state, count, cache and message."""
+def _attempted(s, tr, mode, method, y0, h_abs, on, t0=0.0):
+    """One step from (t0, y0) with first step h_abs: the solver's state, count, cache and
+    message."""
     run = _Run(mode)
-    solver, be = _solver(s.plant, tr.inputs, run, y0, on, method)
+    solver, be = _solver(s.plant, tr.inputs, run, y0, on, method, t0)
     solver.h_abs = h_abs
     taken = []
     if on:  # the compiled attempts, and nothing else, made the step
@@ -235,8 +236,9 @@ def _attempted(s, tr, mode, method, y0, h_abs, on):
 def test_attempts_bit_for_bit(system, method, mode):
     """The compiled attempts of a step (``CompiledStages.step``) against the Python ones: from
     random states with first steps from 1e-4 s to 30 s (rejected attempts, a step cut at the
-    bound), and a state with a NaN (attempts shrinking to the collapse): the same state, step
-    sizes, counts, cache and message."""
+    bound), and a state with a NaN (attempts shrinking to the collapse at t = 0, to the
+    non-finite failure at t = 1000 s): the same state, step sizes, counts, cache and message;
+    a numpy-float step is the Python loop's (its type stays in the solver's state)."""
     s, tr = system
     rng = np.random.default_rng(5)
     rejected = 0
@@ -246,11 +248,18 @@ def test_attempts_bit_for_bit(system, method, mode):
         assert _attempted(s, tr, mode, method, y0, h_abs, True) == want
         rejected += want[5] > (12 if method is Dop853 else 6)  # calls: one attempt's stages
     assert rejected >= 1  # some attempts were rejected
+    run = _Run(mode)
+    solver, _ = _solver(s.plant, tr.inputs, run, tr.y0, True, method)
+    assert solver._compiled.step(solver, 0.0, tr.y0, np.float64(0.05), 1e-10) is None
     bad = tr.y0.copy()
     bad[3] = np.nan
     want = _attempted(s, tr, mode, method, bad, 0.05, False)
     assert want[0] == "failed" and "collapsed" in want[1]  # shrunk by 10 until below 1e-10 s
     assert _attempted(s, tr, mode, method, bad, 0.05, True) == want
+    # at t = 1000 s the shrinking stops at 1e-9 t: the non-finite failure
+    want = _attempted(s, tr, mode, method, bad, 0.05, False, t0=1000.0)
+    assert want[0] == "failed" and "non-finite" in want[1]
+    assert _attempted(s, tr, mode, method, bad, 0.05, True, t0=1000.0) == want
 
 
 @needs_shim

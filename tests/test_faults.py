@@ -481,20 +481,25 @@ def test_owned_subfolders_removed_by_their_own_manifests(tmp_path):
 
 def test_files_claimed_ahead(tmp_path):
     """claim_ahead (one manifest write for a run's files): the names are owned before any is
-    created, so a writer dying with one torn and one never begun leaves nothing the next writer
-    cannot clean; a user's file of a claimed name is claimed only when it is overwritten;
-    unsafe names and the manifest itself are never claimed."""
+    created, so a writer killed with one torn and one never begun leaves nothing the next writer
+    cannot clean; a writer leaving the folder (an error, a signal) drops the names it never
+    wrote, so that a user's file made under such a name later is kept; a user's file of a
+    claimed name is claimed only when it is overwritten; unsafe names and the manifest itself
+    are never claimed."""
+    from boomdyn.base import io
     from boomdyn.base.io import TMP_PREFIX, OutputFolder, atomic_write_text, read_manifest
 
     out = tmp_path / "o"
     out.mkdir()
     (out / "mine.csv").write_text("mine")
-    with OutputFolder(out, "test", "x") as f:
-        f.claim_ahead(["a.csv", "b.csv", "mine.csv", "../up.csv", "manifest.json", "."])
-        assert read_manifest(str(out))["files"] == ["a.csv", "b.csv"]
-        atomic_write_text(out / "a.csv", "a")
-        (out / f"{TMP_PREFIX}abcdefghb.csv").write_text("torn")  # b.csv's temporary, cut off
-    assert read_manifest(str(out))["files"] == ["a.csv", "b.csv"]
+    f = OutputFolder(out, "test", "x").__enter__()
+    f.claim_ahead(["a.csv", "b.csv", "c.csv", "mine.csv", "../up.csv", "manifest.json", "."])
+    assert read_manifest(str(out))["files"] == ["a.csv", "b.csv", "c.csv"]
+    atomic_write_text(out / "a.csv", "a")
+    (out / f"{TMP_PREFIX}abcdefghb.csv").write_text("torn")  # b.csv's temporary, cut off
+    io._ACTIVE.clear()  # killed outright (no __exit__): the kernel drops its lock
+    os.close(f._fd)
+    assert read_manifest(str(out))["files"] == ["a.csv", "b.csv", "c.csv"]
     with OutputFolder(out, "test", "y") as f:
         assert sorted(Path(p).name for p in f.removed) == [
             f"{TMP_PREFIX}abcdefghb.csv",
@@ -511,7 +516,17 @@ def test_files_claimed_ahead(tmp_path):
         # claimed in the manifest the folder starts with: the previous writer's mine.csv was
         # removed first, the user's file is not claimed
         assert read_manifest(str(out))["files"] == ["c.csv", "mine.csv"]
-    assert sorted(x.name for x in out.iterdir()) == ["manifest.json", "user.csv"]
+        atomic_write_text(out / "c.csv", "c")
+    # left with mine.csv never written: no longer claimed
+    assert read_manifest(str(out))["files"] == ["c.csv"]
+    assert sorted(x.name for x in out.iterdir()) == ["c.csv", "manifest.json", "user.csv"]
+    with pytest.raises(KeyboardInterrupt), OutputFolder(out, "test", "w", ahead=["d.csv"]):
+        raise KeyboardInterrupt  # a run cut short before its file
+    assert read_manifest(str(out))["files"] == []
+    (out / "d.csv").write_text("the user's, made after the interrupted run")
+    with OutputFolder(out, "test", "v") as f:
+        assert [Path(p).name for p in f.removed] == ["manifest.json"]
+    assert (out / "d.csv").read_text().startswith("the user's")
 
 
 def test_files_claimed_ahead_are_what_a_run_writes(tmp_path):

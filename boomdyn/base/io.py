@@ -266,6 +266,7 @@ class OutputFolder:
         self.path = os.path.abspath(os.fspath(path))
         self.command, self.name, self.flag, self.resume = command, name, flag, resume
         self.ahead = tuple(ahead)
+        self._ahead: set = set()  # names claimed ahead and not written yet
         self.files: set = set()
         self.folders: set = set()
         self._fd = None
@@ -293,6 +294,7 @@ class OutputFolder:
 
     def claim(self, name: str) -> None:
         """Record file ``name`` (in this folder) as written by this writer."""
+        self._ahead.discard(name)  # claimed ahead: now written
         if name not in self.files and name != MANIFEST_NAME:
             self.files.add(name)
             self._write_manifest()
@@ -302,10 +304,14 @@ class OutputFolder:
         rather than one write per file as each is created (``ahead``: the same, in the manifest
         the folder starts with). Only names not in the folder now: a user's file of such a name
         is claimed when it is overwritten, as ever (a writer killed before that leaves it to its
-        user). A name claimed and then not written costs nothing (its removal finds no file)."""
+        user). Names claimed ahead and not written by the time the folder is left (a run cut
+        short by an error or a signal) are dropped from the manifest then; only a writer killed
+        outright leaves them claimed (the next writer's removal finds no file, or a file put
+        there since under that name)."""
         new = self._unclaimed(names)
         if new:
             self.files |= new
+            self._ahead |= new
             self._write_manifest()
 
     def _unclaimed(self, names) -> set:
@@ -319,8 +325,11 @@ class OutputFolder:
             and not os.path.lexists(os.path.join(self.path, n))
         }
 
-    def subfolder(self, name: str, command: str | None = None, sub_name: str | None = None):
-        """An :class:`OutputFolder` for ``DIR/name``, recorded as owned by this one (enter it)."""
+    def subfolder(
+        self, name: str, command: str | None = None, sub_name: str | None = None, ahead=()
+    ):
+        """An :class:`OutputFolder` for ``DIR/name``, recorded as owned by this one (enter it;
+        ``ahead``: the files it claims as it starts)."""
         if not _plain_name(name):
             raise ValueError(f"not a plain folder name: {name!r}")
         if name not in self.folders:
@@ -332,6 +341,7 @@ class OutputFolder:
             sub_name or name,
             self.flag,
             self.resume,
+            ahead,
         )
 
     def __enter__(self):
@@ -354,7 +364,8 @@ class OutputFolder:
                 self.removed = _remove_files(self.path, lambda n: _stale_temporary(n, owned))
             else:
                 self.removed = remove_owned(self.path, self.flag)
-            self.files |= self._unclaimed(self.ahead)
+            self._ahead = self._unclaimed(self.ahead)
+            self.files |= self._ahead
             self._write_manifest()
         except BaseException:
             self._unlock()
@@ -364,7 +375,14 @@ class OutputFolder:
 
     def __exit__(self, *exc):
         _ACTIVE.pop(os.path.realpath(self.path), None)
-        self._unlock()
+        try:
+            if self._ahead:  # claimed ahead, never written (a run cut short): not owned
+                self.files -= self._ahead
+                self._ahead = set()
+                with contextlib.suppress(OSError):  # else the claims stay: the old manifest
+                    self._write_manifest()
+        finally:
+            self._unlock()
         return False
 
 

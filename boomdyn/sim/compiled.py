@@ -20,9 +20,10 @@ reads and the mode is given as the simulator gives it. Generic continuous contro
 Python stage loop. ``BOOMDYN_NO_NATIVE=1`` turns them off.
 
 The integrator meets them through a documented hook: a right-hand side ``fun`` may carry
-``fun.compiled`` with ``stages(solver, t, y, h)`` and ``dense(solver)``
-(:class:`boomdyn.numerics.integrators.Dop853`), which return None / False to leave a step to the
-Python loop.
+``fun.compiled`` with ``step(solver, t, y, h_abs, min_step)`` (a step's attempts and step-size
+control), ``stages(solver, t, y, h)`` and ``dense(solver)``
+(:class:`boomdyn.numerics.integrators.Dop853`), which return None / False to leave the work to
+the Python loop; the simulator's switching-function probes use ``f12x(solver, t, y)``.
 """
 
 from __future__ import annotations
@@ -331,6 +332,12 @@ def bound_arguments(be, inputs):
     )  # fmt: skip
 
 
+def _all_float(*xs) -> bool:
+    """Every one a Python float (what the Python loop keeps as such; a numpy float there would
+    stay one in the solver's state, where the compiled loop hands back floats)."""
+    return all(type(x) is float for x in xs)
+
+
 def _holds(holds):
     """(channels, (d_k, r_k, t_k, lo, hi) per hold) of the sampled holds now."""
     if not holds:
@@ -406,7 +413,7 @@ class CompiledStages:
         """``solver._attempts(t, y, h_abs, min_step)`` compiled, or None (the Python loop's
         turn: another solver class, a bound or time that is no float, an unknown mode)."""
         method = _METHODS.get(type(solver))
-        if method is None or type(solver.t_bound) is not float or type(t) is not float:
+        if method is None or not _all_float(t, h_abs, min_step, solver.t_bound):
             return None
         sc = self._scalars(solver)
         if sc is None:
@@ -415,7 +422,7 @@ class CompiledStages:
         E5, E3, E = (solver.E5, solver.E3, _NO_E) if method else (_NO_E, _NO_E, solver.E)
         y_new = np.empty_like(y)
         code = self._attempts(
-            y, solver.f, t, float(h_abs), solver.t_bound, float(min_step), -1 / (solver._order + 1),
+            y, solver.f, t, h_abs, solver.t_bound, min_step, -1 / (solver._order + 1),
             method, E5, E3, E, solver.rtol, solver.atol, out, K, solver.A, solver.B, solver.C,
             n, solver._ys, y_new, *sc, *self.args,
         )  # fmt: skip

@@ -149,8 +149,8 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None):
     def progress(scenario, k, run):
         print_progress(scenario, k, run)
         done.append(run)
-        rows.append(case_summary(run))
         write_case(run, out)  # a finished case is on disk at once, its CSV written once
+        rows.append(case_summary(run))
         srun = ScenarioRun(scenario, tr, list(done))
         write_scenario(srun, out, plots=False, csvs=False, written=texts, rows=list(rows))
 
@@ -363,12 +363,13 @@ def cmd_study(args) -> int:
     total = sum(len(s.cases) for s in scens)
     fmt = args.format
     with contextlib.ExitStack() as stack:  # every folder of the study held from the start
-        top = stack.enter_context(OutputFolder(out, "boomdyn study", "study"))
+        top = stack.enter_context(
+            OutputFolder(out, "boomdyn study", "study", ahead=["report.md", "findings.json"])
+        )
         print(f"boomdyn study: {len(scens)} scenarios, {total} cases -> {out}/", file=sys.stderr)
         _say_removed(top)
-        top.claim_ahead(["report.md", "findings.json"])
         for s in scens:
-            stack.enter_context(top.subfolder(s.name)).claim_ahead(scenario_files(s, fmt=fmt))
+            stack.enter_context(top.subfolder(s.name, ahead=scenario_files(s, fmt=fmt)))
         for s in scens:
             sr = run_scenario(system, s, tr, progress=print_progress)
             write_scenario(sr, child_path(out, s.name), fmt=fmt)
