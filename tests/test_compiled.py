@@ -195,8 +195,8 @@ def test_runs_probe_through_the_compiled_rhs(system, monkeypatch):
     right-hand side (none falls back to the plant's), and the AOT build in use exports it."""
     from boomdyn.base import jit
 
-    if jit.aot_in_use():
-        assert jit.aot_exported(compiled._rhs)
+    if jit.aot_in_use():  # the probes' right-hand side and a declined step's stages
+        assert jit.aot_exported(compiled._rhs) and jit.aot_exported(compiled._rk_stages)
     taken, original = [], compiled.CompiledStages.f12x
 
     def counted(self, solver, t, y):
@@ -260,6 +260,32 @@ def test_attempts_bit_for_bit(system, method, mode):
     want = _attempted(s, tr, mode, method, bad, 0.05, False, t0=1000.0)
     assert want[0] == "failed" and "non-finite" in want[1]
     assert _attempted(s, tr, mode, method, bad, 0.05, True, t0=1000.0) == want
+
+
+@needs_shim
+def test_a_declined_step_runs_its_stages_compiled(system, monkeypatch):
+    """A step the compiled attempts leave to Python (a numpy-float step size) still takes its
+    stages compiled, bit for bit as the Python stage loop."""
+    s, tr = system
+    out, taken = [], []
+    original = compiled.CompiledStages.stages
+
+    def counted(self, *a):
+        got = original(self, *a)
+        taken.append(got is not None)
+        return got
+
+    monkeypatch.setattr(compiled.CompiledStages, "stages", counted)
+    y0 = tr.y0 + np.random.default_rng(2).normal(scale=0.02, size=12)
+    for on in (False, True):
+        run = _Run(("moving", 1.0))
+        solver, be = _solver(s.plant, tr.inputs, run, y0, on)
+        solver.h_abs = np.float64(2.0)  # rejected attempts too
+        calls = be.calls
+        assert solver.step() is None
+        out.append([solver.y.tobytes(), repr(solver.t), repr(solver.h_abs), be.calls - calls])
+    assert out[0] == out[1] and type(solver.h_abs) is np.float64
+    assert len(taken) > 1 and all(taken)
 
 
 @needs_shim

@@ -77,7 +77,31 @@ def _runs(horizon: float, only=None):
         run_case(s, tr, sc, sc.cases[0], wind=_SteadyWind())
         w = {"receiver": ([1.0, 2.0, 3.0], [4.0, 5.0, 6.0])}
         s.model.forward_dynamics(tr.q, tr.q * 0.0, "static", w)
+        _stages_alone(s, tr)
     return out
+
+
+def _stages_alone(s, tr) -> None:
+    """A step whose attempts the compiled loop leaves to Python (a numpy-float step size): its
+    stages still run compiled, ``_rk_stages`` called from Python (so that it is exported)."""
+    import numpy as np
+
+    from boomdyn.numerics.integrators import Dop853
+    from boomdyn.sim.compiled import compiled_stages
+
+    mode, cache = ("moving", 1.0), {"y": np.empty(12), "dy": np.empty(12)}
+
+    def fun(t, y):
+        cache["f12x"] = s.plant.rhs(t, y, mode, tr.inputs, cache["dy"])
+        cache["t"] = t
+        cache["y"][:] = y
+        return cache["dy"]
+
+    fun.compiled = compiled_stages(s.plant, lambda: mode, tr.inputs, cache)
+    if fun.compiled is not None:  # the shim is built
+        solver = Dop853(fun, 0.0, tr.y0, 1.0, 1e-9, 1e-9)
+        solver.h_abs = np.float64(solver.h_abs)
+        solver.step()
 
 
 class _SteadyWind:
