@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from boomdyn.base.jit import njit
+from boomdyn.base.jit import borrowing, njit
 
 # surface parameter layout: area, lift slope, arm, incidence, limit, cd0, 1/(pi e AR)
 _NS = 7
@@ -95,6 +95,7 @@ def surface_kernel(kind, P, j, defl, wy, wz, vwx, vwy, vwz, rho, out, k0):
 
 
 @njit
+@borrowing
 def boom_kernel(wy, wz, vwx, vwy, vwz, L_FB, l, u6, rho, de, dr, kn, ka, P, xg, wg, out):
     """out[0:6]: fixed boom (fairing + surfaces), out[6:12]: exposed extension boom; each force
     [N] then moment about the pivot [N m], in S_B."""
@@ -241,6 +242,7 @@ def segment_kernel_wind(s0, length, wy, wz, VW, k, u6, rho, kn, ka, xg, wg, out,
 
 
 @njit
+@borrowing
 def boom_kernel_wind(wy, wz, VW, L_FB, l, u6, rho, de, dr, kn, ka, P, xg, wg, out):
     """As :func:`boom_kernel` in a non-uniform wind. ``VW`` (2 n + 2, 3), S_B: air velocity at the
     fixed boom's n Gauss points, the extension boom's n, the elevator, the rudder."""

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from boomdyn.analysis.trim import trim
-from boomdyn.base import native
+from boomdyn.base import jit, native
 from boomdyn.numerics.integrators import Dop853, Rk45
 from boomdyn.sim import compiled
 from boomdyn.sim.aerosource import AeroSource
@@ -573,3 +573,24 @@ def test_a_torn_or_unrecorded_shim_is_never_loaded(tmp_path):
     ok = tmp_path / "ok"
     ok.mkdir()
     assert _shim_probe(ok, real, True) == (0, [True, True])  # the real one, copied: found
+
+
+@pytest.mark.skipif(not jit.HAVE_NUMBA, reason="numba is not installed")
+def test_loops_compile_without_reference_counting():
+    """The loops around the right-hand side, the right-hand side and the aerodynamics kernels
+    it calls are compiled without numba's reference counting (``jit.borrowing``: no atomic
+    increment and decrement per array argument of every call they make); the entries called
+    from Python are not (an AOT build counts references in its exported functions)."""
+    loops = (
+        compiled._right_hand_side,
+        compiled._stages_loop,
+        compiled._attempts_loop,
+        compiled._dense_loop,
+        compiled._sample_loop,
+    )
+    for k in loops:
+        fn = getattr(k, "__boomdyn_kernel__", k)
+        assert jit.jit_dispatcher(fn).targetoptions.get("_nrt") is False, fn.__name__
+    for k in (compiled._rhs, compiled._rk_attempts, compiled._dense_stages):
+        fn = getattr(k, "__boomdyn_kernel__", k)
+        assert "_nrt" not in jit.jit_dispatcher(fn).targetoptions, fn.__name__

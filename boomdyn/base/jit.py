@@ -207,8 +207,24 @@ def jit_dispatcher(fn):
             fn.__module__,
             fn.__doc__,
         )
-        _DISPATCHERS[key] = _numba_njit()(cache=True, fastmath=False, nogil=True)(clone)
+        options = dict(cache=True, fastmath=False, nogil=True)
+        if getattr(fn, "__boomdyn_borrowing__", False):
+            options["_nrt"] = False
+        _DISPATCHERS[key] = _numba_njit()(**options)(clone)
     return _DISPATCHERS[key]
+
+
+def borrowing(fn):
+    """Mark kernel ``fn`` (under :func:`njit`) to be compiled without numba's reference counting
+    of arrays (its NRT): its calls to other kernels pass their array arguments as they are,
+    without an atomic increment and decrement per array and call (~0.85 us for the 44 arguments
+    of the right-hand side of :mod:`boomdyn.sim.compiled`, a quarter of its cost). Only for a
+    kernel that allocates no array and returns none, every array it reads being owned by its
+    caller for the whole call (numba refuses to compile an allocation in it). The arithmetic is
+    the same; an AOT build's exported entry of it keeps the build's own reference counting, the
+    copy its callers compile in does not."""
+    fn.__boomdyn_borrowing__ = True
+    return fn
 
 
 #: exported scalar type -> the Python types that numba's JIT types as exactly that

@@ -18,7 +18,7 @@ from aero.boom import BoomAerodynamics, boom_kernel, boom_kernel_wind
 from aero.receiver import StabilityDerivativeReceiver, receiver_kernel
 from aero.turbulence import wind_kernel_into
 from aero.wake import segments_kernel
-from boomdyn.base.jit import direct, float_array, njit
+from boomdyn.base.jit import borrowing, direct, float_array, njit
 from boomdyn.base.params import Config
 from boomdyn.dynamics.coupled import BodyKinematics
 from boomdyn.dynamics.model import Geometry
@@ -26,6 +26,7 @@ from boomdyn.sim.environment import ReceiverStations
 
 
 @njit
+@borrowing
 def _coupled_kernel(R_TB, w_B, R_TR, vN_R, w_R, X, U, PB, xg, wg, PR, GR, buf, f1, f2, f3):
     """Aero wrenches of the three bodies into the fext 6-vector views (joint frames, moments about
     the joint origins): fixed boom at P in S_B, extension boom at N in S_B, receiver at N in S_R.
@@ -70,6 +71,7 @@ _NO_POINT = np.zeros(0)
 
 
 @njit
+@borrowing
 def _wind_points(R_TB, p_TP, s_boom, R_TR, p_TR, r_R, P, ng, L_FB, l, xg, p_N, p_NR_R):
     """Sample points in S_T: the boom's (``s_boom`` aft of the pivot on -x_B; its exposed
     extension boom's ``ng`` Gauss points set here from ``l``), then the receiver's stations
@@ -105,6 +107,7 @@ def _to_body(R, W, i, V):
 
 
 @njit
+@borrowing
 def _coupled_kernel_wind(
     R_TB, w_B, R_TR, vN_R, w_R, X, U, PB, xg, wg, PR, GR, G0, buf, f1, f2, f3, W, ST, RG, VW
 ):
@@ -154,6 +157,7 @@ def _coupled_kernel_wind(
 
 
 @njit
+@borrowing
 def _fused_wind(P, W, t, TC, WS, WP, TS):
     """W = the summed wind at P (S_T) of a frozen turbulence (if WP[4] != 0: record ``TC``, x0,
     1/dx, V, y_ref in WP[0:4]; scratch TS (n, 5)) then a wake (segments WS[:, 0:3] ->
@@ -170,6 +174,7 @@ def _fused_wind(P, W, t, TC, WS, WP, TS):
 
 
 @njit
+@borrowing
 def _coupled_kernel_fused(
     R_TB, w_B, R_TR, vN_R, w_R, p_N, U, G, f1, f2, f3, t, X, K, PB, xg, wg, PR, buf, PWV, r_R,
     TC, WS, WP, TS

@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from boomdyn.base import jit
-from boomdyn.base.jit import njit
+from boomdyn.base.jit import borrowing, njit
 from boomdyn.numerics.integrators import (
     ACCEPTED,
     COLLAPSED,
@@ -75,7 +75,8 @@ def __boomdyn_jit_globals__() -> dict:
 
 
 @njit
-def _rhs(
+@borrowing
+def _right_hand_side(
     y, dy, t, static, direction, F0, Fk, HI, HD, wind,
     ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
     X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
@@ -114,24 +115,26 @@ def _rhs(
 
 
 @njit
-def _rk_stages(
+@borrowing
+def _stages_loop(
     y, f, t, h, K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
     ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
     X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
 ):  # fmt: skip
     """``Dop853._rk_step``'s loop: K_st[0] = f, the stages 1 ... n_st - 1 at t + C[s] h, y_new
     and K_st[n_st] = f(t + h, y_new); returns F12x of the last."""
-    K_st[0, :] = f
+    for i in range(f.shape[0]):  # K_st[0] = f, element by element (no temporary)
+        K_st[0, i] = f[i]
     for s in range(1, n_st):
         _stage_state(y, K_st, A[s], s, h, ys)
-        _rhs(
+        _right_hand_side(
             ys, K_st[s], t + C[s] * h, static, direction, F0, Fk, HI, HD, wind,
             ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
             omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
             WP, TS,
         )  # fmt: skip
     _stage_state(y, K_st, B, n_st, h, y_new)
-    return _rhs(
+    return _right_hand_side(
         y_new, K_st[n_st], t + h, static, direction, F0, Fk, HI, HD, wind,
         ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
         omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
@@ -139,7 +142,8 @@ def _rk_stages(
 
 
 @njit
-def _rk_attempts(
+@borrowing
+def _attempts_loop(
     y, f, t, h_abs, t_bound, min_step, exponent, dop, E5, E3, E, rtol, atol, out,
     K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
     ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
@@ -160,7 +164,7 @@ def _rk_attempts(
         t_new = min(t + h_abs, t_bound)
         h = t_new - t
         h_abs = abs(h)
-        f12 = _rk_stages(
+        f12 = _stages_loop(
             y, f, t, h, K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
             ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
             omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
@@ -191,7 +195,8 @@ def _rk_attempts(
 
 
 @njit
-def _dense_stages(
+@borrowing
+def _dense_loop(
     y_old, K_st, A_extra, C_extra, s0, t_old, h, ys, static, direction, F0, Fk, HI, HD, wind,
     ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
     X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
@@ -201,7 +206,7 @@ def _dense_stages(
     f12 = 0.0
     for k in range(A_extra.shape[0]):
         _stage_state(y_old, K_st, A_extra[k], s0 + k, h, ys)
-        f12 = _rhs(
+        f12 = _right_hand_side(
             ys, K_st[s0 + k], t_old + C_extra[k] * h, static, direction, F0, Fk, HI, HD, wind,
             ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
             omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
@@ -211,7 +216,8 @@ def _dense_stages(
 
 
 @njit
-def _sample_loads(
+@borrowing
+def _sample_loop(
     T, Y, static, direction, controls, F0, Fk, HI, HD, wind, dy, nl, f12x, p,
     R_eb, R_r, F23_R, f12_B, p_NR_R,
     ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
@@ -223,7 +229,7 @@ def _sample_loads(
     for k in range(Y.shape[0]):
         for i in range(6):
             u[i] = controls[k, i]
-        _rhs(
+        _right_hand_side(
             Y[k, :12], dy, T[k], static[k], direction[k], F0, Fk, HI, HD, wind,
             ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
             omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
@@ -231,6 +237,89 @@ def _sample_loads(
         )  # fmt: skip
         bd_rnea(ctx, qp.ctypes.data, vp.ctypes.data, ddq.ctypes.data)
         _sample_out(R_eb, R_r, F23_R, f12_B, p_TN_T, p_NR_R, k, nl, f12x, p)
+
+
+# ------------------------------------------------------------------ the entries from Python
+# Each loop above is compiled without reference counting (boomdyn.base.jit.borrowing): an entry
+# called from Python (and exported by an AOT build, which counts references) makes one call of it,
+# so that the arrays are counted once per call from Python, not once per right-hand side.
+
+
+@njit
+def _rhs(
+    y, dy, t, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`_right_hand_side`, the entry called from Python (the switching function's probes)."""
+    return _right_hand_side(
+        y, dy, t, static, direction, F0, Fk, HI, HD, wind, ip, il, perm, ctx, qp, vp, tau,
+        zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G,
+        buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+    )  # fmt: skip
+
+
+@njit
+def _rk_stages(
+    y, f, t, h, K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`_stages_loop`, the entry called from Python (a step whose attempts are left to
+    Python)."""
+    return _stages_loop(
+        y, f, t, h, K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
+        ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+        omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP,
+        TS,
+    )  # fmt: skip
+
+
+@njit
+def _rk_attempts(
+    y, f, t, h_abs, t_bound, min_step, exponent, dop, E5, E3, E, rtol, atol, out,
+    K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`_attempts_loop`, the entry called from Python (``CompiledStages.step``)."""
+    return _attempts_loop(
+        y, f, t, h_abs, t_bound, min_step, exponent, dop, E5, E3, E, rtol, atol, out, K_st, A,
+        B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind, ip, il, perm, ctx, qp,
+        vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg,
+        PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+    )  # fmt: skip
+
+
+@njit
+def _dense_stages(
+    y_old, K_st, A_extra, C_extra, s0, t_old, h, ys, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`_dense_loop`, the entry called from Python (``CompiledStages.dense``)."""
+    return _dense_loop(
+        y_old, K_st, A_extra, C_extra, s0, t_old, h, ys, static, direction, F0, Fk, HI, HD,
+        wind, ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+        omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP,
+        TS,
+    )  # fmt: skip
+
+
+@njit
+def _sample_loads(
+    T, Y, static, direction, controls, F0, Fk, HI, HD, wind, dy, nl, f12x, p,
+    R_eb, R_r, F23_R, f12_B, p_NR_R,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`_sample_loop`, the entry called from Python (:func:`sample_loads`)."""
+    return _sample_loop(
+        T, Y, static, direction, controls, F0, Fk, HI, HD, wind, dy, nl, f12x, p, R_eb, R_r,
+        F23_R, f12_B, p_NR_R, ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB,
+        omega_TB_B, R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T,
+        K, PWV, r_R, TC, WS, WP, TS,
+    )  # fmt: skip
 
 
 # ------------------------------------------------------------------ when and how they are used

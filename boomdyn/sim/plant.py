@@ -17,7 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 import pinocchio as pin
 
-from boomdyn.base.jit import direct, float_array, njit
+from boomdyn.base.jit import borrowing, direct, float_array, njit
 from boomdyn.dynamics.coupled import (
     EB_STATES,
     BodyKinematics,
@@ -40,6 +40,7 @@ def _split(y, ip, qp, vp, il, static):
 
 
 @njit
+@borrowing
 def _assemble_static(y, a, Minv, perm, il, dy):
     """l locked: ``coupled._static_combine`` on a (the holding force tau_l [N] so that a_l = 0,
     from the upper triangle of Minv), then :func:`_assemble_dy` (static), in one call. Returns
