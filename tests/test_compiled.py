@@ -575,22 +575,86 @@ def test_a_torn_or_unrecorded_shim_is_never_loaded(tmp_path):
     assert _shim_probe(ok, real, True) == (0, [True, True])  # the real one, copied: found
 
 
+_COUNTING_CHECK = """
+import sys
+from dataclasses import replace
+from boomdyn.analysis.trim import trim
+from boomdyn.base import jit
+from boomdyn.sim.system import System
+from boomdyn.study.runner import run_case
+from boomdyn.study.scenario import load_scenario
+s = System.build(); tr = trim(s); sc = load_scenario("fig5b")
+sc = replace(sc, horizon=0.3)
+run_case(s, tr, sc, sc.cases[-1])
+bad, n = [], 0
+for fn in jit.KERNELS.values():
+    borrow = getattr(fn, "__boomdyn_borrowing__", False)
+    for cres in jit.jit_dispatcher(fn).overloads.values():
+        n += 1
+        if cres.target_context.enable_nrt is borrow:
+            bad.append(fn.__qualname__)
+print(n, *bad)
+"""
+
+
 @pytest.mark.skipif(not jit.HAVE_NUMBA, reason="numba is not installed")
-def test_loops_compile_without_reference_counting():
+def test_loops_compile_without_reference_counting(tmp_path):
     """The loops around the right-hand side, the right-hand side and the aerodynamics kernels
     it calls are compiled without numba's reference counting (``jit.borrowing``: no atomic
-    increment and decrement per array argument of every call they make); the entries called
-    from Python are not (an AOT build counts references in its exported functions)."""
-    loops = (
-        compiled._right_hand_side,
-        compiled._stages_loop,
-        compiled._attempts_loop,
-        compiled._dense_loop,
-        compiled._sample_loop,
+    increment and decrement per array argument of every call they make); every other kernel,
+    the entries called from Python included, with it, also where a borrowing kernel is the
+    first to compile it (numba would let it inherit the caller's setting). The compiled code's
+    setting is checked in a fresh interpreter on an empty numba cache (a kernel loaded from the
+    cache reports its caller's), once (not again in the kernel tests' JIT run)."""
+    import os
+    import subprocess
+    import sys
+
+    from boomdyn.base.jit import KERNELS
+
+    marked = {
+        compiled._right_hand_side, compiled._stages_loop, compiled._attempts_loop,
+        compiled._dense_loop, compiled._sample_loop, compiled._coupled_kernel,
+        compiled._coupled_kernel_fused, compiled._assemble_static,
+    }  # fmt: skip
+    marked = {getattr(k, "__boomdyn_kernel__", k) for k in marked}
+    borrowing = {fn for fn in KERNELS.values() if getattr(fn, "__boomdyn_borrowing__", False)}
+    assert marked <= borrowing
+    for fn in KERNELS.values():
+        assert jit.jit_dispatcher(fn).targetoptions["_nrt"] is (fn not in borrowing), fn
+    if not jit.aot_in_use() or not native.available():
+        pytest.skip("checked once, in the run with the AOT build and the shim")
+    env = {**os.environ, "BOOMDYN_NO_AOT": "1", "NUMBA_CACHE_DIR": str(tmp_path / "nb")}
+    out = subprocess.run(
+        [sys.executable, "-c", _COUNTING_CHECK], env=env, capture_output=True, text=True
     )
-    for k in loops:
-        fn = getattr(k, "__boomdyn_kernel__", k)
-        assert jit.jit_dispatcher(fn).targetoptions.get("_nrt") is False, fn.__name__
-    for k in (compiled._rhs, compiled._rk_attempts, compiled._dense_stages):
-        fn = getattr(k, "__boomdyn_kernel__", k)
-        assert "_nrt" not in jit.jit_dispatcher(fn).targetoptions, fn.__name__
+    n, *bad = out.stdout.split() or ["0"]
+    assert int(n) > len(marked) and not bad, (bad, out.stderr[-2000:])
+
+
+def test_numba_cache_follows_the_source_tree(tmp_path):
+    """numba's on-disk cache lives in a folder of the source tree's identity (a caller cached
+    before an edit of a callee in another file is never reused), the caches of other trees
+    beyond the newest three are removed, and a NUMBA_CACHE_DIR the user set is kept."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    others = tmp_path / "numba"
+    for i in range(5):
+        (others / f"old{i}").mkdir(parents=True)
+        os.utime(others / f"old{i}", (time.time() - 1000 * (i + 1),) * 2)
+    code = (
+        "import os; from boomdyn.base import jit; jit.prepare_numba(); "
+        "print(os.environ.get('NUMBA_CACHE_DIR'), jit.source_hash())"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["BOOMDYN_AOT_DIR"] = str(tmp_path)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    where, digest = out.stdout.split()
+    assert where == str(others / digest)
+    assert sorted(p.name for p in others.iterdir()) == sorted(["old0", "old1", "old2", digest])
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "mine")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.split()[0] == str(tmp_path / "mine")

@@ -181,9 +181,53 @@ _DISPATCHERS: dict = {}  # key -> numba dispatcher (JIT), made on demand
 
 
 def _numba_njit():
+    prepare_numba()
     from numba import njit as numba_njit
 
     return numba_njit
+
+
+_NUMBA_READY: list = []
+#: numba caches of other source trees kept besides this one's (the newest by use)
+NUMBA_CACHES_KEPT = 3
+
+
+def prepare_numba() -> None:
+    """Before numba compiles a kernel here: its on-disk cache goes to a folder of this source
+    tree's identity, ``cache_dir()/numba/<source_hash()>``, unless ``NUMBA_CACHE_DIR`` is set.
+    numba checks a cached function against its own source file only, not against the kernels
+    it calls: a caller cached before an edit of a callee in another file would keep the callee's
+    old code (and an AOT build, made from numba's compilations, with it). The caches of other
+    trees beyond the newest :data:`NUMBA_CACHES_KEPT` are removed."""
+    if _NUMBA_READY:
+        return
+    _NUMBA_READY.append(True)
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    d = cache_dir() / "numba" / source_hash()
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        os.utime(d)
+    except OSError:  # nowhere to keep it: numba's own default (next to the sources)
+        return
+    _prune_numba_caches(d)
+    os.environ["NUMBA_CACHE_DIR"] = str(d)
+    if "numba" in sys.modules:  # imported before: it read its configuration then
+        from numba.core import config
+
+        config.CACHE_DIR = str(d)
+
+
+def _prune_numba_caches(current: Path) -> None:
+    import shutil
+
+    try:
+        others = [p for p in current.parent.iterdir() if p.is_dir() and p != current]
+        others.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+    except OSError:
+        return
+    for p in others[NUMBA_CACHES_KEPT:]:
+        shutil.rmtree(p, ignore_errors=True)
 
 
 def jit_dispatcher(fn):
@@ -193,6 +237,7 @@ def jit_dispatcher(fn):
     (the external C functions of :mod:`boomdyn.sim.compiled`)."""
     key = kernel_key(fn)
     if key not in _DISPATCHERS:  # at a first call (its module loaded)
+        prepare_numba()
         g = dict(fn.__globals__)
         extra = g.get("__boomdyn_jit_globals__")  # names that exist only for numba (externals)
         if extra is not None:
@@ -207,9 +252,10 @@ def jit_dispatcher(fn):
             fn.__module__,
             fn.__doc__,
         )
-        options = dict(cache=True, fastmath=False, nogil=True)
-        if getattr(fn, "__boomdyn_borrowing__", False):
-            options["_nrt"] = False
+        # _nrt stated for every kernel: numba lets a kernel first compiled from a borrowing
+        # one inherit the caller's setting (and caches it) unless its own is set
+        borrow = getattr(fn, "__boomdyn_borrowing__", False)
+        options = dict(cache=True, fastmath=False, nogil=True, _nrt=not borrow)
         _DISPATCHERS[key] = _numba_njit()(**options)(clone)
     return _DISPATCHERS[key]
 
@@ -222,8 +268,9 @@ def borrowing(fn):
     kernel that allocates no array and returns none, every array it reads being owned by its
     caller for the whole call (numba refuses to compile an allocation in it). The arithmetic is
     the same; an AOT build's exported entry of it keeps the build's own reference counting, the
-    copy its callers compile in does not."""
-    fn.__boomdyn_borrowing__ = True
+    copy its callers compile in does not. Every other kernel is compiled with the counting (it
+    does not inherit a borrowing caller's setting). Above or below :func:`njit`, the same."""
+    getattr(fn, "__boomdyn_kernel__", fn).__boomdyn_borrowing__ = True
     return fn
 
 

@@ -149,7 +149,7 @@ def _attempts_loop(
     ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
     X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
 ):  # fmt: skip
-    """``Dop853._attempts``: attempts of :func:`_rk_stages` from (t, y) with step h_abs until
+    """``Dop853._attempts``: attempts of :func:`_stages_loop` from (t, y) with step h_abs until
     one is accepted, with the method's error norm (``dop``: DOP853's 5th/3rd-order one, else
     RK45's RMS one) and scipy's step-size control, the same operations in the same order.
     Returns ACCEPTED, COLLAPSED or NON_FINITE; out = (t_new, h, h_abs, F12x, attempts) of the
@@ -384,7 +384,7 @@ def _plain_mode(mode):
 
 
 def bound_arguments(be, inputs):
-    """(context, wind, the arguments the loops pass on to :func:`_rhs`) of Pinocchio backend
+    """(context, wind, the arguments the loops pass on to :func:`_right_hand_side`) of backend
     ``be`` with ``inputs``; the arguments hold the context's address, valid while the context (a
     capsule) lives: whoever passes them holds it. None where the compiled loops may not stand in
     for ``be.rhs``: another right-hand side (a subclass, a replaced method, a swapped model), no

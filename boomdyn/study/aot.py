@@ -581,9 +581,10 @@ def build(verbose: bool = True) -> Path | None:
     when validation failed (nothing installed)."""
     import importlib.machinery
 
-    from numba.pycc import CC
-
     from boomdyn.base import jit, native
+
+    jit.prepare_numba()  # numba's compilations (the build's source) cached for this tree only
+    from numba.pycc import CC
 
     if jit.aot_in_use():
         raise RuntimeError("run the build with BOOMDYN_NO_AOT=1 (the JIT must do the workload)")
