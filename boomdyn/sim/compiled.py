@@ -421,6 +421,12 @@ def bound_arguments(be, inputs):
     )  # fmt: skip
 
 
+def _as_python(sc, f12x):
+    """F12x [N] of a compiled right-hand side as the Python one returns it: a float when the EB
+    is static (``sc[0]``), a numpy float when moving (-tau_l)."""
+    return f12x if sc[0] else _F8(f12x)
+
+
 def _all_float(*xs) -> bool:
     """Every one a Python float (what the Python loop keeps as such; a numpy float there would
     stay one in the solver's state, where the compiled loop hands back floats)."""
@@ -438,10 +444,11 @@ def _holds(holds):
 
 class CompiledStages:
     """``fun.compiled`` of a run's right-hand side with sampled inputs (fixed, or held commands
-    slewing: ``holds``; see the module docstring): DOP853's stage loops with the backend's
-    right-hand side compiled in. ``mode_of()`` gives the run's current EB mode; ``cache`` is the
-    run's last-evaluation cache, left as the Python loop leaves it (the last stage's t, y, dy and
-    F12x)."""
+    slewing: ``holds``; see the module docstring): a step's attempts and stages (DOP853, RK45),
+    DOP853's interpolant stages and single right-hand sides for the switching function's
+    probes, with the backend's right-hand side compiled in. ``mode_of()`` gives the run's
+    current EB mode; ``cache`` is the run's last-evaluation cache, left as the Python loop leaves
+    it (the last stage's t, y, dy and F12x)."""
 
     def __init__(self, be, inputs, bound, mode_of, cache, holds=()):
         self.be, self.inputs, self.mode_of = be, inputs, mode_of
@@ -495,7 +502,7 @@ class CompiledStages:
             y_new, *sc, *self.args,
         )  # fmt: skip
         self.be.calls += n
-        self._leave_cache(t + h, y_new, K[n], f12x if sc[0] else _F8(f12x))
+        self._leave_cache(t + h, y_new, K[n], _as_python(sc, f12x))
         return y_new, K[n].copy()
 
     def step(self, solver, t, y, h_abs, min_step):
@@ -518,7 +525,7 @@ class CompiledStages:
         t_new, h, h_abs, f12x, attempts = out.tolist()
         self.be.calls += n * int(attempts)
         if attempts:  # as the last attempt's stages left it
-            self._leave_cache(t + h, y_new, K[n], f12x if sc[0] else _F8(f12x))
+            self._leave_cache(t + h, y_new, K[n], _as_python(sc, f12x))
         if code != ACCEPTED:
             return code, None, None, h_abs, None, None
         return code, t_new, h, h_abs, y_new, K[n].copy()
@@ -532,7 +539,7 @@ class CompiledStages:
             return None
         f12x = self._rhs(y, self._dy, float(t), *sc, *self.args)
         self.be.calls += 1
-        return f12x if sc[0] else _F8(f12x)
+        return _as_python(sc, f12x)
 
     def dense(self, solver) -> bool:
         """The interpolant's extra stages into ``solver.K_ext``; False: the Python loop's turn."""
@@ -546,9 +553,7 @@ class CompiledStages:
         )
         n_extra = K.shape[0] - s0
         self.be.calls += n_extra
-        self._leave_cache(
-            t_old + C[n_extra - 1] * h, solver._ys, K[-1], f12x if sc[0] else _F8(f12x)
-        )
+        self._leave_cache(t_old + C[n_extra - 1] * h, solver._ys, K[-1], _as_python(sc, f12x))
         return True
 
 
