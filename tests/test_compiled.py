@@ -597,7 +597,7 @@ print(n, *bad)
 """
 
 
-@pytest.mark.skipif(not jit.HAVE_NUMBA, reason="numba is not installed")
+@needs_shim  # the loops call the shim's functions: without it they do not compile at all
 def test_loops_compile_without_reference_counting(tmp_path):
     """The loops around the right-hand side, the right-hand side and the aerodynamics kernels
     it calls are compiled without numba's reference counting (``jit.borrowing``: no atomic
