@@ -249,6 +249,23 @@ def test_json_text_is_strict_and_names_non_finite_values():
     assert json_text(finite) == json.dumps(finite, indent=2, sort_keys=True) + "\n"
 
 
+def test_json_list_text_is_json_text_of_the_list():
+    """A summary joined from its rows' texts is the bytes of encoding the whole list: nested
+    objects and lists, non-finite values (named in their row), text with quotes, line breaks
+    and non-ASCII characters, empty objects and lists, no rows."""
+    from boomdyn.base.io import json_list_text, json_text
+
+    rng = np.random.default_rng(11)
+    rows = []
+    for k in range(7):
+        row = {"case": f'c{k} "q"\nline\u00e9', "x": float(rng.normal()), "empty": {}, "l": []}
+        row["nested"] = {"a": [1, {"b": [2.5, None, True]}], "f": np.float64(rng.normal())}
+        row["bad"] = [math.nan, math.inf][k % 2] if k % 3 else 1.0
+        rows.append(row)
+    for n in range(len(rows) + 1):
+        assert json_list_text([json_text(r) for r in rows[:n]]) == json_text(rows[:n])
+
+
 def test_every_json_writer_goes_through_the_strict_helper():
     """One writer of JSON files and JSON on stdout (boomdyn.base.io.json_text): no json.dump,
     and no json.dumps inside a write, print or atomic_write_text call anywhere else (json.dumps

@@ -122,6 +122,16 @@ def json_text(obj, *, sort_keys: bool = True) -> str:
     return json.dumps(clean, indent=2, sort_keys=sort_keys, allow_nan=False) + "\n"
 
 
+def json_list_text(texts: list) -> str:
+    """:func:`json_text` of a list of objects (dicts) from each one's :func:`json_text`: the same
+    bytes, without encoding again what a caller already encoded (a run's summary grows by a row
+    a case, and json's indenting encoder is pure Python: ~0.4 ms a row). Each item's lines are
+    indented one level; JSON text holds no raw line break inside a string."""
+    if not texts:
+        return "[]\n"
+    return "[\n  " + ",\n  ".join(t[:-1].replace("\n", "\n  ") for t in texts) + "\n]\n"
+
+
 def atomic_write_json(path, obj, *, sort_keys: bool = True) -> None:
     """Write ``obj`` as standard JSON (see :func:`json_text`) atomically to ``path``."""
     atomic_write_text(path, json_text(obj, sort_keys=sort_keys))

@@ -332,6 +332,11 @@ def _spec_bytes(spec) -> bytes | None:
     return bytes(out)
 
 
+#: the code of the generated entries by their text: with the C check, the text depends only on
+#: the number of arguments, so each count is compiled once (~0.2 ms a compile of 50 arguments)
+_ENTRY_CODE: dict = {}
+
+
 def _checked(fn, aot_fn, spec, ok=None):
     """``aot_fn`` behind a check that every argument is exactly of its exported type (generated
     code), with the C check ``ok`` of the build (``boomdyn.study.aot.CHECKER_C``) or else the
@@ -361,10 +366,15 @@ def _checked(fn, aot_fn, spec, ok=None):
         if any(item == ["scalar", "int64"] for item in spec):
             # a Python int beyond int64 overflows the AOT function's conversion (the JIT: uint64)
             call = f"try:\n            {call}\n        except OverflowError:\n            pass"
-    src = f"def {fn.__name__}({args}):\n"
+    src = f"def _entry({args}):\n"
     src += f"    if {cond}:\n        {call}\n    return _jit()({args})\n"
-    exec(src, env)  # noqa: S102 - generated from the build's own signature table
-    w = env[fn.__name__]
+    code = _ENTRY_CODE.get(src)
+    if code is None:  # compiled once per text (with the C check: per argument count)
+        scope: dict = {}
+        exec(src, scope)  # noqa: S102 - generated from the build's own signature table
+        code = _ENTRY_CODE[src] = scope["_entry"].__code__
+    code = code.replace(co_name=fn.__name__, co_qualname=fn.__qualname__)  # for tracebacks
+    w = types.FunctionType(code, env, fn.__name__)
     w.__doc__, w.__qualname__, w.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
     w.__boomdyn_kernel__ = fn
     w.__boomdyn_aot__ = aot_fn

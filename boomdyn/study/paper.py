@@ -136,6 +136,7 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None):
     drawn by ``child``, a :class:`~boomdyn.study.plotfork.FigureChild`, if given)."""
     from boomdyn.study.runner import (
         ScenarioRun,
+        SummaryRows,
         case_summary,
         print_progress,
         run_scenario,
@@ -144,7 +145,7 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None):
     )
 
     # the finished cases, their summary rows, the texts of the files refreshed after each
-    done, rows, texts = [], [], {}
+    done, rows, texts = [], SummaryRows(), {}
 
     def progress(scenario, k, run):
         print_progress(scenario, k, run)
@@ -152,7 +153,7 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None):
         write_case(run, out)  # a finished case is on disk at once, its CSV written once
         rows.append(case_summary(run))
         srun = ScenarioRun(scenario, tr, list(done))
-        write_scenario(srun, out, plots=False, csvs=False, written=texts, rows=list(rows))
+        write_scenario(srun, out, plots=False, csvs=False, written=texts, rows=rows)
 
     try:
         srun = run_scenario(

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from boomdyn.analysis.trim import TrimResult, trim
-from boomdyn.base.io import atomic_write_text, atomic_writer, json_text
+from boomdyn.base.io import atomic_write_text, atomic_writer, json_list_text, json_text
 from boomdyn.sim.augmentation import default_controllers
 from boomdyn.sim.disturbance import disturbed_state
 from boomdyn.sim.plant import Inputs
@@ -212,6 +212,23 @@ def load_statistics(r: SimResult) -> dict:
     return out
 
 
+class SummaryRows(list):
+    """summary.json's rows as a run adds them (:func:`case_summary` of each finished case), each
+    row's JSON text made once as it is added (:func:`~boomdyn.base.io.json_list_text`)."""
+
+    def __init__(self):
+        super().__init__()
+        self.texts: list = []
+
+    def append(self, row: dict) -> None:
+        super().append(row)
+        self.texts.append(json_text(row))
+
+    def json(self) -> str:
+        """:func:`~boomdyn.base.io.json_text` of the rows."""
+        return json_list_text(self.texts)
+
+
 def summary(srun: ScenarioRun) -> list:
     """summary.json content: one entry per case (degrees and units in the names)."""
     return [case_summary(run) for run in srun.runs]
@@ -300,13 +317,15 @@ def write_scenario(
     dict): a file whose text has not changed since is not written again. ``figure``: a
     :class:`~boomdyn.study.plotfork.FigureChild` that draws the figure (else, or if it fails,
     it is drawn here: the same bytes). ``rows``: :func:`summary` of ``srun``, where the caller
-    keeps it (a run refreshing its files adds each case's row once)."""
+    keeps it (a run refreshing its files adds each case's row once; a :class:`SummaryRows`
+    keeps each row's JSON too)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if csvs:
         for run in srun.runs:
             write_case(run, out_dir)
     rows = summary(srun) if rows is None else rows
-    files = {out_dir / "summary.json": json_text(rows), out_dir / "trim.json": None}
+    rows_text = rows.json() if isinstance(rows, SummaryRows) else json_text(rows)
+    files = {out_dir / "summary.json": rows_text, out_dir / "trim.json": None}
     cases = [run.case for run in srun.runs]
     if not all(c.environment.still for c in cases):  # still-air scenarios keep their files
         files[out_dir / "summary.md"] = summary_table(srun.scenario.title, rows, cases)
