@@ -190,24 +190,97 @@ def test_probe_right_hand_side_bit_for_bit(system):
 
 
 @needs_shim
+@pytest.mark.parametrize("mode", [("static", 0.0), ("moving", 1.0), ("moving", -1.0)])
+def test_probes_on_the_interpolant_bit_for_bit(system, mode):
+    """The probes inside a step in one call (``CompiledStages.f12x_on``): the interpolant's
+    states and F12x at each time are ``dense(t)`` and :meth:`f12x` there one by one (values,
+    types, count), and the run's last-evaluation cache is left alone."""
+    s, tr = system
+    rng = np.random.default_rng(23)
+    for _ in range(4):
+        run = _Run(mode)
+        solver, be = _solver(s.plant, tr.inputs, run, tr.y0 + rng.normal(0, 0.02, 12), True)
+        assert solver.step() is None
+        dense = solver.dense_output()
+        ts = [solver.t_old + x * (solver.t - solver.t_old) for x in rng.uniform(0, 1, 7)]
+        stages, cache = solver.fun.compiled, repr(run.cache)
+        calls = be.calls
+        Y, got = stages.f12x_on(solver, dense, ts)
+        n_got = be.calls - calls
+        want = [stages.f12x(solver, t, dense(t)) for t in ts]
+        assert [(repr(g), type(g)) for g in got] == [(repr(w), type(w)) for w in want]
+        assert Y.tobytes() == np.array([dense(t) for t in ts]).tobytes()
+        assert n_got == be.calls - calls - n_got == len(ts)
+        assert repr(run.cache) == cache
+    run.mode = ("sliding", 1.0)
+    assert stages.f12x_on(solver, dense, ts) is None  # a mode it does not know
+
+
+@needs_shim
+@pytest.mark.parametrize("mode", [("static", 0.0), ("moving", 1.0)])
+def test_switching_root_bit_for_bit(system, mode):
+    """The root search on the switching function in one call (``CompiledStages.sw_root``):
+    the root and the right-hand side count of ``brent`` on ``g_sw_at(t, dense(t))`` (static:
+    a breakaway force between the ends' |F12x|, so that the bracket changes sign; moving: u6
+    through zero), and brent's own errors for a bracket of one sign."""
+    from boomdyn.numerics.roots import EPS, brent
+    from boomdyn.sim.hybrid import I_L
+
+    s, tr = system
+    rng = np.random.default_rng(31)
+    for _ in range(5):
+        run = _Run(mode)
+        y0 = tr.y0 + rng.normal(0, 0.02, 12)
+        if mode[0] == "moving":
+            y0[6 + I_L] = 1e-4  # u6 small and positive: it may cross zero within the step
+        solver, be = _solver(s.plant, tr.inputs, run, y0, True)
+        assert solver.step() is None
+        dense, stages = solver.dense_output(), solver.fun.compiled
+        a, b = solver.t_old, solver.t
+
+        def g(t, F0, solver=solver, dense=dense, stages=stages):
+            f = stages.f12x(solver, t, dense(t))
+            return F0 - abs(f) if mode[0] == "static" else mode[1] * dense(t)[6 + I_L]
+
+        F0 = 0.5 * (abs(stages.f12x(solver, a, dense(a))) + abs(stages.f12x(solver, b, dense(b))))
+        if (g(a, F0) > 0) == (g(b, F0) > 0):
+            with pytest.raises(ValueError) as want:
+                brent(g, a, b, args=(F0,), xtol=1e-14, rtol=4 * EPS)
+            calls = be.calls
+            with pytest.raises(ValueError) as got:
+                stages.sw_root(solver, dense, a, b, F0, 1e-14, 4 * EPS)
+            assert str(got.value) == str(want.value) and be.calls - calls == 2
+            continue
+        calls = be.calls
+        want = brent(g, a, b, args=(F0,), xtol=1e-14, rtol=4 * EPS)
+        n_want, calls = be.calls - calls, be.calls
+        got = stages.sw_root(solver, dense, a, b, F0, 1e-14, 4 * EPS)
+        assert (repr(got), be.calls - calls) == (repr(want), n_want)
+
+
+@needs_shim
 def test_runs_probe_through_the_compiled_rhs(system, monkeypatch):
     """A stick-slip case's switching-function probes and root search go through the compiled
     right-hand side (none falls back to the plant's), and the AOT build in use exports it."""
     from boomdyn.base import jit
 
-    if jit.aot_in_use():  # the probes' right-hand side and a declined step's stages
+    if jit.aot_in_use():  # the probes' right-hand sides and a declined step's stages
         assert jit.aot_exported(compiled._rhs) and jit.aot_exported(compiled._rk_stages)
-    taken, original = [], compiled.CompiledStages.f12x
+        assert jit.aot_exported(compiled._probes) and jit.aot_exported(compiled._sw_root)
+    taken = {"f12x": [], "f12x_on": [], "sw_root": []}
+    for name, fn in [(k, getattr(compiled.CompiledStages, k)) for k in taken]:
 
-    def counted(self, solver, t, y):
-        out = original(self, solver, t, y)
-        taken.append(out is not None)
-        return out
+        def counted(self, *args, fn=fn, name=name):
+            out = fn(self, *args)
+            taken[name].append(out is not None)
+            return out
 
-    monkeypatch.setattr(compiled.CompiledStages, "f12x", counted)
+        monkeypatch.setattr(compiled.CompiledStages, name, counted)
     sc = load_scenario("fig5b")
     _run(system, sc, sc.cases[-1])
-    assert len(taken) > 50 and all(taken)
+    assert len(taken["f12x"]) >= 10 and all(taken["f12x"])  # the searches: sw_root
+    assert len(taken["f12x_on"]) >= 1 and all(taken["f12x_on"])
+    assert len(taken["sw_root"]) >= 5 and all(taken["sw_root"])
 
 
 def _attempted(s, tr, mode, method, y0, h_abs, on, t0=0.0):

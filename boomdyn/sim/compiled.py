@@ -34,6 +34,7 @@ import numpy as np
 
 from boomdyn.base import jit
 from boomdyn.base.jit import borrowing, njit
+from boomdyn.dynamics.kinematics import I_L
 from boomdyn.numerics.integrators import (
     ACCEPTED,
     COLLAPSED,
@@ -42,12 +43,15 @@ from boomdyn.numerics.integrators import (
     MIN_STEP,
     NON_FINITE,
     SAFETY,
+    Dense,
     Dop853,
     Rk45,
+    _dense_eval,
     _error_norm,
     _rms_error_norm,
     _stage_state,
 )
+from boomdyn.numerics.roots import NonFiniteError, _finite
 from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
 from boomdyn.sim.plant import _assemble_dy, _assemble_static, _sample_out, _split
 
@@ -217,6 +221,130 @@ def _dense_loop(
 
 @njit
 @borrowing
+def _probe_loop(
+    T, F, y_old, t_old, h, Yk, f12, dy, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """The switching function's probes inside a step: per time T[k], the step's DOP853
+    interpolant (F, y_old, t_old, h: ``Dense.__call__``) into Yk[k] and F12x of a right-hand
+    side there into f12[k] (``Run.rhs_f12x`` of each, in order)."""
+    for k in range(T.shape[0]):
+        _dense_eval(F, y_old, (T[k] - t_old) / h, Yk[k])
+        f12[k] = _right_hand_side(
+            Yk[k], dy, T[k], static, direction, F0, Fk, HI, HD, wind,
+            ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+            omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
+            WP, TS,
+        )  # fmt: skip
+
+
+@njit
+@borrowing
+def _sw_root_loop(
+    a, b, xtol, rtol, maxiter, F0g, F, y_old, t_old, h, yk, out, dy, static, direction, F0, Fk,
+    HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`boomdyn.numerics.roots.brent` (the same operations, in the same order) on the
+    switching function along a step's DOP853 interpolant (F, y_old, t_old, h): at t,
+    F0g - |F12x| of a right-hand side at ``dense(t)`` when static, ``direction u6`` when
+    moving (``Run.g_sw_at``; F0g the switching function's breakaway force). Returns a status:
+    0 root ``out[0]``; 1 a non-finite value ``out[2]`` at ``out[1]`` (``out[3]``: 0 f(a),
+    1 f(b), 2 f(x)); 2 f(a) ``out[1]`` and f(b) ``out[2]`` of one sign; 3 no convergence, last
+    iterate ``out[1]``. ``out[4]``: right-hand sides evaluated."""
+    args = (ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R)
+    args2 = (omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R)
+    n = 0
+    fa = _g_sw(a, F0g, F, y_old, t_old, h, yk, dy, static, direction, F0, Fk, HI, HD, wind,
+               args, args2, TC, WS, WP, TS)  # fmt: skip
+    n += 1
+    if not math.isfinite(fa):
+        out[1], out[2], out[3], out[4] = a, fa, 0.0, n
+        return 1
+    fb = _g_sw(b, F0g, F, y_old, t_old, h, yk, dy, static, direction, F0, Fk, HI, HD, wind,
+               args, args2, TC, WS, WP, TS)  # fmt: skip
+    n += 1
+    out[4] = n
+    if not math.isfinite(fb):
+        out[1], out[2], out[3] = b, fb, 1.0
+        return 1
+    if fa == 0.0:
+        out[0] = a
+        return 0
+    if fb == 0.0:
+        out[0] = b
+        return 0
+    if (fa > 0.0) == (fb > 0.0):
+        out[1], out[2] = fa, fb
+        return 2
+    c, fc = a, fa
+    d = e = b - a
+    for _ in range(maxiter):
+        if (fb > 0.0) == (fc > 0.0):
+            c, fc = a, fa
+            d = e = b - a
+        if abs(fc) < abs(fb):
+            a, b, c = b, c, b
+            fa, fb, fc = fb, fc, fb
+        tol = 0.5 * (xtol + rtol * abs(b))
+        m = 0.5 * (c - b)
+        if abs(m) <= tol or fb == 0.0:
+            out[0] = b
+            return 0
+        if abs(e) >= tol and abs(fa) > abs(fb):
+            s = fb / fa
+            if a == c:
+                p, qq = 2.0 * m * s, 1.0 - s
+            else:
+                qa, r = fa / fc, fb / fc
+                p = s * (2.0 * m * qa * (qa - r) - (b - a) * (r - 1.0))
+                qq = (qa - 1.0) * (r - 1.0) * (s - 1.0)
+            if p > 0.0:
+                qq = -qq
+            else:
+                p = -p
+            if 2.0 * p < min(3.0 * m * qq - abs(tol * qq), abs(e * qq)):
+                e, d = d, p / qq
+            else:
+                d = e = m
+        else:
+            d = e = m
+        a, fa = b, fb
+        b += d if abs(d) > tol else math.copysign(tol, m)
+        fb = _g_sw(b, F0g, F, y_old, t_old, h, yk, dy, static, direction, F0, Fk, HI, HD, wind,
+                   args, args2, TC, WS, WP, TS)  # fmt: skip
+        n += 1
+        out[4] = n
+        if not math.isfinite(fb):
+            out[1], out[2], out[3] = b, fb, 2.0
+            return 1
+    out[1] = b
+    return 3
+
+
+@njit
+@borrowing
+def _g_sw(t, F0g, F, y_old, t_old, h, yk, dy, static, direction, F0, Fk, HI, HD, wind, args,
+          args2, TC, WS, WP, TS):  # fmt: skip
+    """``Run.g_sw_at(t, dense(t))``: the interpolant into yk, a right-hand side there, the
+    switching function (``hybrid.switching_function``)."""
+    _dense_eval(F, y_old, (t - t_old) / h, yk)
+    (ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R) = args
+    (omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R) = args2
+    f12 = _right_hand_side(
+        yk, dy, t, static, direction, F0, Fk, HI, HD, wind, ip, il, perm, ctx, qp, vp, tau,
+        zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G,
+        buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+    )  # fmt: skip
+    if static:
+        return F0g - abs(f12)
+    return direction * yk[6 + I_L]
+
+
+@njit
+@borrowing
 def _sample_loop(
     T, Y, static, direction, controls, F0, Fk, HI, HD, wind, dy, nl, f12x, p,
     R_eb, R_r, F23_R, f12_B, p_NR_R,
@@ -303,6 +431,36 @@ def _dense_stages(
         wind, ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
         omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP,
         TS,
+    )  # fmt: skip
+
+
+@njit
+def _probes(
+    T, F, y_old, t_old, h, Yk, f12, dy, static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`_probe_loop`, the entry called from Python (``CompiledStages.f12x_on``)."""
+    _probe_loop(
+        T, F, y_old, t_old, h, Yk, f12, dy, static, direction, F0, Fk, HI, HD, wind, ip, il,
+        perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, X,
+        u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+    )  # fmt: skip
+
+
+@njit
+def _sw_root(
+    a, b, xtol, rtol, maxiter, F0g, F, y_old, t_old, h, yk, out, dy, static, direction, F0, Fk,
+    HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`_sw_root_loop`, the entry called from Python (``CompiledStages.sw_root``)."""
+    return _sw_root_loop(
+        a, b, xtol, rtol, maxiter, F0g, F, y_old, t_old, h, yk, out, dy, static, direction, F0,
+        Fk, HI, HD, wind, ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B,
+        R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R,
+        TC, WS, WP, TS,
     )  # fmt: skip
 
 
@@ -462,6 +620,8 @@ class CompiledStages:
         # one step's stages (a step the attempts decline) and one right-hand side (the
         # switching function's probes): where a build does not export them, the Python ones
         self._stages, self._rhs = _optional(_rk_stages), _optional(_rhs)
+        self._probes, self._sw_root = _optional(_probes), _optional(_sw_root)
+        self._root_out = np.empty(5)
         self._dy = np.empty(12)
 
     def _scalars(self, solver):
@@ -540,6 +700,58 @@ class CompiledStages:
         f12x = self._rhs(y, self._dy, float(t), *sc, *self.args)
         self.be.calls += 1
         return _as_python(sc, f12x)
+
+    def f12x_on(self, solver, dense, ts):
+        """(Y, F12x) of fresh right-hand sides at each time of ``ts`` on the step's DOP853
+        interpolant ``dense``: Y[k] = dense(ts[k]) and :meth:`f12x` there, in order, in one call
+        (``Run.g_sw_on``: the probes inside a step); or None (the Python one's turn). The
+        run's last-evaluation cache is left alone, as the single probes leave it."""
+        got = self._interpolant(solver, dense) if self._probes is not None else None
+        if got is None:
+            return None
+        sc, F, y_old, t_old, h = got
+        T = np.array(ts, dtype=float)
+        Y, f12x = np.empty((len(T), y_old.shape[0])), np.empty(len(T))
+        self._probes(T, F, y_old, t_old, h, Y, f12x, self._dy, *sc, *self.args)
+        self.be.calls += len(T)
+        return Y, [_as_python(sc, f) for f in f12x.tolist()]
+
+    def _interpolant(self, solver, dense):
+        """(the scalars, F, y_old, t_old, h) of ``dense``, a DOP853 interpolant of float64
+        arrays, or None (the Python one's turn)."""
+        sc = self._scalars(solver)
+        if sc is None or type(dense) is not Dense or not _float_vector(dense.y_old, 12):
+            return None
+        if not (type(dense.F) is np.ndarray and dense.F.dtype == np.float64):
+            return None
+        return sc, dense.F, dense.y_old, float(dense.t_old), float(dense.h)
+
+    def sw_root(self, solver, dense, a, b, F0, xtol, rtol, maxiter=100):
+        """``brent(g, a, b, xtol=xtol, rtol=rtol, maxiter=maxiter)`` of the switching function
+        along ``dense`` (``Run.g_sw_at(t, dense(t))``, breakaway force F0) in one call: the same
+        root, right-hand side count and errors; or None (the Python one's turn)."""
+        got = self._interpolant(solver, dense) if self._sw_root is not None else None
+        if got is None or not _all_float(xtol, rtol) or type(maxiter) is not int:
+            return None
+        sc, F, y_old, t_old, h = got
+        a, b = _finite(a, "the bracket end a", a), _finite(b, "the bracket end b", b)
+        out, yk = self._root_out, np.empty(y_old.shape[0])
+        status = self._sw_root(
+            a, b, xtol, rtol, maxiter, float(F0), F, y_old, t_old, h, yk, out, self._dy, *sc,
+            *self.args,
+        )  # fmt: skip
+        root, x, v, what, calls = out.tolist()
+        self.be.calls += int(calls)
+        if status == 1:
+            what = ("f(a)", "f(b)", "f(x)")[int(what)]
+            raise NonFiniteError(f"brent: {what} = {v!r} at x = {x!r} is not finite")
+        if status == 2:
+            raise ValueError(f"f(a) = {x:g} and f(b) = {v:g} must have opposite signs")
+        if status == 3:
+            raise RuntimeError(
+                f"brent: no convergence in {maxiter} evaluations (last iterate {x!r})"
+            )
+        return root
 
     def dense(self, solver) -> bool:
         """The interpolant's extra stages into ``solver.K_ext``; False: the Python loop's turn."""

@@ -168,12 +168,13 @@ def _first_sign_change(g, xs, t0, h):
     return None
 
 
-def interior_crossing(solver, mode, F0, g0, g1, t0, t1, g_sw_at):
+def interior_crossing(solver, mode, F0, g0, g1, t0, t1, g_sw_on):
     """Bracket (ta, tb) of a switching-function sign change inside a step whose ends are both
     positive (u6 dipping through zero and back within one step, or |F12x| exceeding F0 briefly),
     or None. Moving: a cubic Hermite of s*u6 from its exact end derivatives flags a dip, which
     the dense output confirms. Static: when F0 - |F12x| comes within 15 % of F0 at an end, it is
-    evaluated on the dense output at interior points (``g_sw_at(t, y)``)."""
+    evaluated on the dense output at interior points (``g_sw_on(dense, ts)``: the switching
+    function at each time of ts, in order, on the interpolant ``dense``)."""
     h = t1 - t0
     if mode[0] == "moving":
         s = mode[1]
@@ -187,10 +188,7 @@ def interior_crossing(solver, mode, F0, g0, g1, t0, t1, g_sw_at):
         return None
     dense = solver.dense_output()
     xs = _X_PROBE[1::2]
-    g = []
-    for x in xs:
-        tt = t0 + x * h
-        g.append(g_sw_at(tt, dense(tt)))
+    g = g_sw_on(dense, [t0 + x * h for x in xs])
     return _first_sign_change(g, xs, t0, h)
 
 

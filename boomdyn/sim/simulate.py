@@ -254,6 +254,16 @@ class _Run:
     def g_sw_at(self, t, y):
         return self.g_switch(self.mode, y, self.rhs_f12x(t, y))
 
+    def g_sw_on(self, dense, ts) -> list:
+        """``g_sw_at(t, dense(t))`` for each t of ts, in order: in one compiled call where the
+        run's stages are (the same numbers and right-hand side count), else one by one."""
+        if self.compiled is not None:
+            got = self.compiled.f12x_on(self.solver, dense, ts)
+            if got is not None:
+                Y, f12x = got
+                return [self.g_switch(self.mode, Y[k], f) for k, f in enumerate(f12x)]
+        return [self.g_sw_at(t, dense(t)) for t in ts]
+
     def _make_fun(self, n):
         """The integrator's right-hand side: returns one reused array (the solvers copy what they
         keep), and caches (t, y, f12x, dy) of the last call."""
@@ -499,7 +509,7 @@ class _Run:
                 hits.append(("sw", 0, t_lo, t_new))
             else:  # both ends positive: a double crossing inside the step?
                 br = interior_crossing(
-                    solver, self.mode, self.F0, g_old, g_sw_new, t_lo, t_new, self.g_sw_at
+                    solver, self.mode, self.F0, g_old, g_sw_new, t_lo, t_new, self.g_sw_on
                 )
                 if br is not None:
                     hits.append(("sw", 0, *br))
@@ -517,7 +527,11 @@ class _Run:
         roots = []
         for kind, i, ta, tb in hits:
             ga = g_of(ta, kind, i)
-            tr = ta if ga <= 0 else brent(g_of, ta, tb, args=(kind, i), xtol=1e-14, rtol=4 * EPS)
+            tr = ta if ga <= 0 else None
+            if tr is None and kind == "sw" and self.compiled is not None:  # in one call
+                tr = self.compiled.sw_root(solver, dense, ta, tb, self.F0, 1e-14, 4 * EPS)
+            if tr is None:
+                tr = brent(g_of, ta, tb, args=(kind, i), xtol=1e-14, rtol=4 * EPS)
             roots.append((tr, kind, i))
         roots.sort()
         t_e, kind, i = roots[0]

@@ -83,7 +83,9 @@ def _runs(horizon: float, only=None):
 
 def _stages_alone(s, tr) -> None:
     """A step whose attempts the compiled loop leaves to Python (a numpy-float step size): its
-    stages still run compiled, ``_rk_stages`` called from Python (so that it is exported)."""
+    stages still run compiled, ``_rk_stages`` called from Python (so that it is exported); and
+    the probes inside it (``_probes``) and the switching root search (``_sw_root``), which one
+    second of a case may not reach."""
     import numpy as np
 
     from boomdyn.numerics.integrators import Dop853
@@ -102,6 +104,12 @@ def _stages_alone(s, tr) -> None:
         solver = Dop853(fun, 0.0, tr.y0, 1.0, 1e-9, 1e-9)
         solver.h_abs = np.float64(solver.h_abs)
         solver.step()
+        dense, t = solver.dense_output(), 0.5 * (solver.t_old + solver.t)
+        fun.compiled.f12x_on(solver, dense, [t, t])
+        try:  # a bracket with one sign at its ends: the same error as brent's
+            fun.compiled.sw_root(solver, dense, t, t, 1400.0, 1e-14, 1e-15)
+        except ValueError:
+            pass
 
 
 class _SteadyWind:
