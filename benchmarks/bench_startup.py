@@ -14,6 +14,9 @@ Whether the kernels came from the ahead-of-time build (``python -m boomdyn.study
 The commands run as subprocesses in interleaved rounds (every round runs each command once) and
 each figure is the best of the rounds, so that load from other jobs on the machine hits every
 command alike; ``pin.aba`` is timed in this process between the rounds, best of all readings.
+Nine rounds: the fig5b figure is the difference of two ~0.2-0.3 s process timings whose spread
+on a shared two-core machine is ~15 ms; with five, its best-of readings of one build varied by
+~20 ms from run to run (benchmarks/README.md).
 
 Run: ``.venv/bin/python benchmarks/bench_startup.py [rounds]`` (part of ``make bench``).
 """
@@ -33,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 HEAVY = ("pinocchio", "numba", "matplotlib")
-ROUNDS = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+ROUNDS = int(sys.argv[1]) if len(sys.argv) > 1 else 9
 
 
 def cli(*args, env=None) -> tuple:

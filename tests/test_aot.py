@@ -304,6 +304,29 @@ def test_the_build_in_use_exports_only_checkable_types():
         assert key.startswith(aot.NOT_REPLAYED) or calls[key], key
 
 
+@needs_build
+def test_the_build_ships_its_entries_code():
+    """The build's entries (the argument check and call of each exported kernel) come compiled
+    with it, one per argument count, and each named as its kernel in a traceback; an entry of a
+    new count is compiled then, the same text either way."""
+    table, _ = _recorded_calls()
+    if not table.get("checker_file"):
+        pytest.skip("the build has no C argument check (no C compiler): Python entries")
+    counts = {len(spec) for spec in table["kernels"].values()}
+    assert {jit.entry_source(n) for n in counts} <= set(jit._ENTRY_CODE)
+    from boomdyn.sim import compiled
+
+    w = compiled._sample_loads
+    assert w.__code__.co_name == "_sample_loads"
+    assert w.__code__.co_qualname == compiled._sample_loads.__qualname__
+    n = 1 + max(counts)
+    got = jit.entry_code([jit.entry_source(n)])
+    import marshal
+
+    ((src, code),) = marshal.loads(got).items()
+    assert src == jit.entry_source(n) and code.co_argcount == n
+
+
 @jit.njit
 def _inner(x, out, k0):
     """out[k0] = x (a test kernel, also called from _outer with a literal k0)."""

@@ -152,6 +152,8 @@ def _load_aot():
             chk = _load_extension("_boomdyn_argcheck", path.parent / table["checker_file"])
             chk.setup(np.float64, np.int64, np.bool_)
             ok = chk.ok
+            if table.get("entries_file"):
+                _load_entry_code(path.parent / str(table["entries_file"]))
         return mod, table["kernels"], ok
     except Exception:  # an unreadable or foreign build: the JIT does the same work
         return None, {}, None
@@ -333,8 +335,47 @@ def _spec_bytes(spec) -> bytes | None:
 
 
 #: the code of the generated entries by their text: with the C check, the text depends only on
-#: the number of arguments, so each count is compiled once (~0.2 ms a compile of 50 arguments)
+#: the number of arguments, so each count is compiled once (~0.2 ms a compile of 50 arguments);
+#: an AOT build ships the code of its entries with the C check (``entries_file``), loaded with it
 _ENTRY_CODE: dict = {}
+
+
+def _entry_text(args: str, cond: str, call: str) -> str:
+    return f"def _entry({args}):\n    if {cond}:\n        {call}\n    return _jit()({args})\n"
+
+
+def entry_source(n: int) -> str:
+    """The text of an entry with the C argument check for a kernel of ``n`` arguments."""
+    args = ", ".join(f"a{i}" for i in range(n))
+    return _entry_text(args, f"_ok(_spec, {args})", f"return _aot({args})")
+
+
+def entry_code(texts) -> bytes:
+    """``marshal`` of {text: code} of the entry ``texts`` (the AOT build's ``entries_file``)."""
+    import marshal
+
+    out = {}
+    for src in texts:
+        scope: dict = {}
+        exec(src, scope)  # noqa: S102 - entry_source's own text
+        out[src] = scope["_entry"].__code__
+    return marshal.dumps(out)
+
+
+def _load_entry_code(path) -> None:
+    """Add an AOT build's compiled entries to :data:`_ENTRY_CODE` (ignored if unreadable: they
+    are compiled as needed)."""
+    import marshal
+
+    try:
+        got = marshal.loads(path.read_bytes())
+    except (OSError, ValueError, EOFError, TypeError):
+        return
+    if isinstance(got, dict):
+        code = type(_entry_text.__code__)
+        _ENTRY_CODE.update(
+            {k: v for k, v in got.items() if isinstance(k, str) and isinstance(v, code)}
+        )
 
 
 def _checked(fn, aot_fn, spec, ok=None):
@@ -351,14 +392,14 @@ def _checked(fn, aot_fn, spec, ok=None):
         return None  # defaults or keyword-only arguments: not the exported signature
     if code.co_flags & 0xC:
         return None  # *args, **kwargs
-    args = ", ".join(f"a{i}" for i in range(len(spec)))
     env = {"_aot": aot_fn, "_jit": lambda: jit_dispatcher(fn), "_nd": np.ndarray}
-    call = f"return _aot({args})"
     env["_spec"] = _spec_bytes(spec) if ok is not None else None
     if env["_spec"] is not None:
         env["_ok"] = ok
-        cond = f"_ok(_spec, {args})"
+        src = entry_source(len(spec))
     else:
+        args = ", ".join(f"a{i}" for i in range(len(spec)))
+        call = f"return _aot({args})"
         conds = [_arg_check(i, item, env) for i, item in enumerate(spec)]
         if any(c is None for c in conds):
             return None
@@ -366,8 +407,7 @@ def _checked(fn, aot_fn, spec, ok=None):
         if any(item == ["scalar", "int64"] for item in spec):
             # a Python int beyond int64 overflows the AOT function's conversion (the JIT: uint64)
             call = f"try:\n            {call}\n        except OverflowError:\n            pass"
-    src = f"def _entry({args}):\n"
-    src += f"    if {cond}:\n        {call}\n    return _jit()({args})\n"
+        src = _entry_text(args, cond, call)
     code = _ENTRY_CODE.get(src)
     if code is None:  # compiled once per text (with the C check: per argument count)
         scope: dict = {}

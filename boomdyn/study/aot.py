@@ -522,6 +522,8 @@ def _install(tmp: Path, name: str, table: dict) -> Path:
             tmp / table["checker_file"],
             so.with_name(so.name + ".check" + suffix),
         )
+    if table.get("entries_file"):  # the entries' code (marshal, this Python's)
+        files["entries_file"] = (tmp / table["entries_file"], so.with_name(so.name + ".entries"))
     for src, dst in files.values():
         part = dest / f".tmp-{dst.name}"
         part.write_bytes(src.read_bytes())
@@ -621,6 +623,9 @@ def build(verbose: bool = True) -> Path | None:
         checker = build_checker(tmp)
         if checker is not None:
             table["checker_file"] = checker.name
+            texts = {jit.entry_source(len(spec)) for spec in specs.values()}
+            Path(tmp, "entries.marshal").write_bytes(jit.entry_code(sorted(texts)))
+            table["entries_file"] = "entries.marshal"
         suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
         Path(tmp, f"{name}.json").write_text(json.dumps(dict(table, module_file=name + suffix)))
         Path(tmp, "calls.pkl").write_bytes(pickle.dumps(refs))
