@@ -21,7 +21,6 @@ The environment of a scenario case (keys of a ``[[cases]]`` table, defaults here
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import signal
 from dataclasses import dataclass
@@ -148,6 +147,8 @@ def cmd_gusts(args) -> int:
     src.y_ref = float(p_R[1])
     t = np.arange(n) * args.dt_s
     out.resolve().parent.mkdir(parents=True, exist_ok=True)  # probed writable above
+    import csv  # here: the records writer alone uses it (~1 ms of every run's imports)
+
     with atomic_writer(out) as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(("t_s", "u_m_s", "v_m_s", "w_m_s"))
