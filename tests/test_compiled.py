@@ -258,6 +258,86 @@ def test_switching_root_bit_for_bit(system, mode):
         assert (repr(got), be.calls - calls) == (repr(want), n_want)
 
 
+def _simulated(s, tr, y0, fused, monkeypatch, **kw):
+    """(CSV, count, events, status, message, steps taken fused) of a run, with the compiled
+    clean steps (``FusedSteps``) on or off (the Python step loop around the compiled stages)."""
+    from boomdyn.sim import simulate
+
+    taken = []
+    if fused:
+        take = compiled.FusedSteps.take
+
+        def counted(self, *a):
+            out = take(self, *a)
+            taken.append(0 if out is None else out[0])
+            return out
+
+        monkeypatch.setattr(compiled.FusedSteps, "take", counted)
+    else:
+        monkeypatch.setattr(simulate._Run, "_fused_steps", lambda self: None)
+    r = simulate.simulate(s.plant, y0, kw.pop("horizon", 6.0), inputs=tr.inputs, **kw)
+    monkeypatch.undo()
+    events = [(e.t, e.kind, e.detail) for e in r.events]
+    return (r.to_csv(), r.nfev, events, r.status, r.message), sum(taken)
+
+
+@needs_shim
+def test_fused_clean_steps_bit_for_bit(system, monkeypatch):
+    """Clean steps in one compiled call (``FusedSteps``: the attempts, the run's checks, the
+    guards and switching tests, the interpolant stages the grid needs, the grid samples
+    afterwards) give the Python step loop's run bit for bit: samples, count, events, status and
+    message; in the three EB models, from perturbed starts (stick-slip events), with a tight
+    envelope (a disconnect), a step budget that runs out (its failure message) and a coarse and
+    a fine output grid; and they are taken (most steps go through them)."""
+    from boomdyn.base.params import Envelope
+    from boomdyn.sim.simulate import SimOptions
+
+    s, tr = system
+    rng = np.random.default_rng(41)
+    env = s.config.envelope
+    tight = Envelope(tr.q[2] - 0.05, tr.q[2] + 0.05, env.theta_min, env.theta_max, env.phi_max)
+    runs = [dict(options=SimOptions(eb_mode=m)) for m in ("switching", "moving", "static")]
+    runs += [dict(options=SimOptions(output_dt=dt)) for dt in (0.5, 0.003)]
+    runs += [dict(envelope=tight), dict(options=SimOptions(max_steps=15))]
+    outcomes = []
+    for kw in runs:
+        y0 = tr.y0.copy()
+        y0[6:] += rng.normal(0.0, 0.02, 6)
+        want, _ = _simulated(s, tr, y0, False, monkeypatch, **dict(kw))
+        got, fused = _simulated(s, tr, y0, True, monkeypatch, **dict(kw))
+        assert got == want, kw
+        assert fused >= 5, kw
+        outcomes.append(want[3:])
+    assert outcomes[-2][0] == "disconnect" and "more than 15 integration steps" in outcomes[-1][1]
+
+
+@needs_shim
+def test_fused_attempt_failure_is_the_solvers(system):
+    """An attempt failure inside the fused steps (a state whose forces overflow: the step
+    collapses) is left uncommitted and reported as ``Dop853.step`` reports it: the same message
+    and right-hand side count; the solver stays at the last accepted step."""
+    s, tr = system
+    out = []
+    for fused in (False, True):
+        run = _Run(("static", 0.0))
+        solver, be = _solver(s.plant, tr.inputs, run, tr.y0, True)
+        solver.y = solver.y.copy()
+        solver.y[7] = 1e200  # a rate whose forces overflow
+        calls, t0 = be.calls, solver.t
+        if fused:
+            fs = compiled.FusedSteps(
+                solver.fun.compiled, [1.5, 0.02, 3.1, 0, 0, 0, 0, 0], False, 100, 1e-9, 0.01, 99
+            )
+            got = fs.take(solver, run.mode, 1.0, (1.0, 1.0, 1.0), 0, 0, 1400.0, True)
+            n, (status, code, h_abs) = got[0], got[1]
+            msg = solver.failure_message(code, solver.t, h_abs)
+            assert (n, status) == (0, 2)
+        else:
+            msg = solver.step()
+        out.append((msg, be.calls - calls, solver.t == t0))
+    assert out[0] == out[1] and ("non-finite" in out[0][0] or "collapsed" in out[0][0])
+
+
 @needs_shim
 def test_runs_probe_through_the_compiled_rhs(system, monkeypatch):
     """A stick-slip case's switching-function probes and root search go through the compiled

@@ -98,6 +98,74 @@ def _dense_grid(F, y_old, t_old, h, dt, k0, k1, out, r0):
 
 
 @njit
+def _grid_count(k, t_hi, dt, n_grid):
+    """``Run._record_grid``'s end index: the grid samples k, k+1, ... strictly before t_hi and
+    not within 1e-13 (relative, at least 1) of it."""
+    lim = t_hi - 1e-13 * max(1.0, t_hi)
+    while k <= n_grid and k * dt < lim:
+        k += 1
+    return k
+
+
+@njit
+def _grid_needs_dense(k, t_hi, dt, n_grid):
+    """(whether ``Run.record_until(t_hi, solver, include_hi=True, y_hi)`` builds the step's
+    interpolant, the next grid index after it): the samples in one call when two or more lie
+    inside, then each one left up to t_hi (+1e-12) that is not within 1e-13 of t_hi."""
+    k1 = _grid_count(k, t_hi, dt, n_grid)
+    need = k1 - k >= 2
+    if need:
+        k = k1
+    tol_hi, tol_at = 1e-12 * max(1.0, t_hi), 1e-13 * max(1.0, t_hi)
+    while k <= n_grid and k * dt <= t_hi + tol_hi:
+        if abs(k * dt - t_hi) > tol_at:
+            need = True
+        k += 1
+    return need, k
+
+
+@njit
+def _grid_rows(
+    n, R_t, R_h, R_yold, R_y, R_f, R_K0, R_dense, F3, fidx, dt, k, n_grid, T, Y, r, F, yk
+):  # fmt: skip
+    """The grid samples of n accepted DOP853 steps, each as ``Run.record_until(t_new, solver,
+    include_hi=True, y_hi=y_new)`` records them (``_record_grid``'s rows in one call, then each
+    one left, the step's end state within 1e-13 of it): step i from R_t[i] = (t_old, t_new)
+    with h = R_h[i], y_old, y_new, f_new and its first stage R_K0[i]; where R_dense[i], its
+    interpolant's rows 3-6 are F3[fidx[i]] (``h * (D @ K)``, made by numpy) and rows 0-2
+    ``_dense_head``'s. Rows from r into (T, Y); returns (next grid index, next row)."""
+    for i in range(n):
+        t_old, t_hi, h = R_t[i, 0], R_t[i, 1], R_h[i]
+        hd = t_hi - t_old  # Dense.h
+        if R_dense[i]:
+            _dense_head(R_y[i], R_yold[i], R_f[i], R_K0[i], h, F)
+            for a in range(F3.shape[1]):
+                for j in range(F3.shape[2]):
+                    F[3 + a, j] = F3[fidx[i], a, j]
+        k1 = _grid_count(k, t_hi, dt, n_grid)
+        if k1 - k >= 2:
+            _dense_grid(F, R_yold[i], t_old, hd, dt, k, k1, Y, r)
+            for j in range(k1 - k):
+                T[r + j] = (k + j) * dt
+            r += k1 - k
+            k = k1
+        tol_hi, tol_at = 1e-12 * max(1.0, t_hi), 1e-13 * max(1.0, t_hi)
+        while k <= n_grid and k * dt <= t_hi + tol_hi:
+            tk = k * dt
+            if abs(tk - t_hi) <= tol_at:
+                for j in range(Y.shape[1]):
+                    Y[r, j] = R_y[i, j]
+            else:
+                _dense_eval(F, R_yold[i], (tk - t_old) / hd, yk)
+                for j in range(Y.shape[1]):
+                    Y[r, j] = yk[j]
+            T[r] = tk
+            r += 1
+            k += 1
+    return k, r
+
+
+@njit
 def all_finite(y) -> bool:
     """No NaN or infinity in the vector ``y`` (``np.all(np.isfinite(y))`` without its ~3 us)."""
     for i in range(y.shape[0]):
@@ -242,23 +310,28 @@ class Dop853:
         attempts = getattr(self._compiled, "step", None)
         got = None if attempts is None else attempts(self, t, y, h_abs, min_step)
         code, t_new, h, h_abs, y_new, f_new = got or self._attempts(t, y, h_abs, min_step)
-        if code == COLLAPSED:
+        if code != ACCEPTED:
             self.status = "failed"
-            return (
-                f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s "
-                f"(a singularity or a discontinuity the solver cannot pass)"
-            )
-        if code == NON_FINITE:
-            self.status = "failed"
-            return (
-                f"non-finite right-hand side at t = {t:.9g} s (within {h_abs:.1e} s "
-                f"of the last accepted state)"
-            )
+            return self.failure_message(code, t, h_abs)
         self.h_previous, self.y_old, self._dense = h, y, None
         self.t_old, self.t, self.y, self.h_abs, self.f = t, t_new, y_new, h_abs, f_new
         if self.t >= self.t_bound:
             self.status = "finished"
         return None
+
+    @staticmethod
+    def failure_message(code, t, h_abs) -> str:
+        """Why attempts from t failed (COLLAPSED or NON_FINITE; h_abs: the last attempt's)."""
+        if code == COLLAPSED:
+            min_step = max(10 * abs(math.nextafter(t, math.inf) - t), MIN_STEP)
+            return (
+                f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s "
+                f"(a singularity or a discontinuity the solver cannot pass)"
+            )
+        return (
+            f"non-finite right-hand side at t = {t:.9g} s (within {h_abs:.1e} s "
+            f"of the last accepted state)"
+        )
 
     def _attempts(self, t, y, h_abs, min_step):
         """Attempts from (t, y) with step h_abs until one is accepted: (ACCEPTED, t_new, h, the

@@ -34,7 +34,7 @@ import numpy as np
 
 from boomdyn.base import jit
 from boomdyn.base.jit import borrowing, njit
-from boomdyn.dynamics.kinematics import I_L
+from boomdyn.dynamics.kinematics import I_L, I_PHI, I_THETA, I_THETA_T
 from boomdyn.numerics.integrators import (
     ACCEPTED,
     COLLAPSED,
@@ -48,11 +48,14 @@ from boomdyn.numerics.integrators import (
     Rk45,
     _dense_eval,
     _error_norm,
+    _grid_needs_dense,
+    _grid_rows,
     _rms_error_norm,
     _stage_state,
 )
 from boomdyn.numerics.roots import NonFiniteError, _finite
 from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
+from boomdyn.sim.hybrid import _hermite_positive
 from boomdyn.sim.plant import _assemble_dy, _assemble_static, _sample_out, _split
 
 # the shim's C functions, for numba (set by __boomdyn_jit_globals__ when a kernel here is
@@ -217,6 +220,144 @@ def _dense_loop(
             WP, TS,
         )  # fmt: skip
     return f12
+
+
+@njit
+@borrowing
+def _steps_loop(
+    y, f, y_old, tv, iv, E5, E3, K_ext, A, B, C, n_st, A_extra, C_extra, ys, y_new, out5, Hs,
+    gth, genv, R_t, R_h, R_yold, R_y, R_f, R_K0, R_K, R_dense, cache_y, cache_dy,
+    static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """DOP853 steps of a run segment, each as ``Run.integrate_segment`` takes it (``Dop853.step``
+    with its attempts compiled, ``Run.take_step``'s checks, the guards and the switching
+    function at the step's end, ``Run.guard_hits``' tests, ``Run.record_until``'s interpolant),
+    for as long as the steps are *clean*: no guard or switching function crossed, no probe or
+    search needed inside, not the segment's last step, no run guard hit. A clean step is kept
+    in the R_* rows (its grid samples are taken afterwards, :func:`_grid_rows`); the first step
+    that is not clean is left committed for Python to finish (status 1), an attempt failure is
+    left uncommitted (status 2); at most ``iv[6]`` clean steps (status 0).
+
+    ``tv``: t, h_abs, t_bound, rtol, atol, exponent, the run's minimum step, g_sw_old, F0,
+    the moving direction, the grid step; out: t_old, h, F12x of the last stage, the cache's t
+    and F12x, the failed attempt's h_abs. ``iv``: steps, max steps, switching function (0 none,
+    1 static, 2 moving), envelope (0/1), next grid index, grid size, capacity; out: clean steps,
+    status, right-hand sides, attempts' code, cache written (0/1). ``gth``: the singularity
+    guards' and the envelope's limits (``hybrid.Guards``), ``genv`` their values at the start
+    (updated); ``Hs`` the cubic Hermite basis at the probe points (``hybrid._H``)."""
+    n, calls, status, cache_set = 0, 0, 0, 0
+    steps, max_steps, sw_kind, has_env = iv[0], iv[1], iv[2], iv[3]
+    k_grid, n_grid, cap = iv[4], iv[5], iv[6]
+    t_bound, rtol, atol, exponent, min_run = tv[2], tv[3], tv[4], tv[5], tv[6]
+    g_old, F0g, s, dt = tv[7], tv[8], tv[9], tv[10]
+    n_env = 8 if has_env else 3
+    n_y = y.shape[0]
+    K_st = K_ext[: n_st + 1]  # the step's stages (DOP853's error norm sums over these rows)
+    while n < cap:
+        t = tv[0]
+        if t >= t_bound:  # Dop853.step's finished branch: Python's
+            break
+        min_step = max(10.0 * abs(np.nextafter(t, np.inf) - t), MIN_STEP)
+        h_abs = max(tv[1], min_step)
+        code = _attempts_loop(
+            y, f, t, h_abs, t_bound, min_step, exponent, True, E5, E3, E5, rtol, atol, out5,
+            K_st, A, B, C, n_st, ys, y_new, static, direction, F0, Fk, HI, HD, wind,
+            ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R,
+            omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS,
+            WP, TS,
+        )  # fmt: skip
+        t_new, h, h_next, f12, attempts = out5[0], out5[1], out5[2], out5[3], int(out5[4])
+        calls += n_st * attempts
+        if attempts:  # the cache as the last attempt's stages leave it
+            cache_set = 1
+            tv[14], tv[15] = t + h, f12
+            for i in range(n_y):
+                cache_y[i], cache_dy[i] = y_new[i], K_st[n_st, i]
+        if code != ACCEPTED:
+            status, tv[16], iv[10] = 2, h_next, code
+            break
+        for i in range(n_y):  # committed, as Dop853.step
+            y_old[i], y[i], f[i] = y[i], y_new[i], K_st[n_st, i]
+        tv[0], tv[1], tv[11], tv[12], tv[13] = t_new, h_next, t, h, f12
+        status = 1  # unless it proves clean below
+        finite = True
+        for i in range(n_y):
+            finite = finite and math.isfinite(y[i])
+        if not finite or steps + 1 > max_steps or t_new >= t_bound or h_next < min_run:
+            break  # Run.take_step's checks (and a finishing step): Python's
+        if t + h != t_new:  # the cache is not at (t_new, y_new): Python evaluates there
+            break
+        crossed = False
+        for j in range(n_env):
+            g_new_j = _guard(gth, y, j)
+            crossed = crossed or (genv[j] > 0.0 and g_new_j <= 0.0)
+        if crossed:
+            break
+        g_new = g_old
+        if sw_kind:
+            g_new = F0g - abs(f12) if sw_kind == 1 else s * y[6 + I_L]
+            if g_old > 0.0:
+                if g_new <= 0.0:
+                    break
+                if sw_kind == 1 and not min(g_old, g_new) > 0.15 * F0g:
+                    break  # F0 - |F12x| near zero at an end: the probes inside (Python's)
+                hh = t_new - t
+                if sw_kind == 2 and not _hermite_positive(
+                    g_old, hh * (s * K_st[0, 6 + I_L]), g_new, hh * (s * f[6 + I_L]),
+                    Hs[0], Hs[1], Hs[2], Hs[3],
+                ):  # fmt: skip
+                    break
+        status = 0  # clean: kept, its interpolant's stages where the grid needs them
+        steps += 1
+        need, k_grid = _grid_needs_dense(k_grid, t_new, dt, n_grid)
+        R_t[n, 0], R_t[n, 1], R_h[n], R_dense[n] = t, t_new, h, need
+        for i in range(n_y):
+            R_yold[n, i], R_y[n, i], R_f[n, i], R_K0[n, i] = y_old[i], y[i], f[i], K_st[0, i]
+        if need:
+            s0 = n_st + 1
+            f12e = _dense_loop(
+                y_old, K_ext, A_extra, C_extra, s0, t, h, ys, static, direction, F0, Fk, HI,
+                HD, wind, ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B,
+                R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K,
+                PWV, r_R, TC, WS, WP, TS,
+            )  # fmt: skip
+            n_extra = A_extra.shape[0]
+            calls += n_extra
+            tv[14], tv[15] = t + C_extra[n_extra - 1] * h, f12e
+            for i in range(n_y):
+                cache_y[i], cache_dy[i] = ys[i], K_ext[s0 + n_extra - 1, i]
+            for r in range(K_ext.shape[0]):
+                for i in range(n_y):
+                    R_K[n, r, i] = K_ext[r, i]
+        for j in range(n_env):
+            genv[j] = _guard(gth, y, j)
+        g_old = g_new
+        n += 1
+    iv[0], iv[4], iv[7], iv[8], iv[9], iv[11] = steps, k_grid, n, status, calls, cache_set
+    tv[7] = g_old
+
+
+@njit
+@borrowing
+def _guard(gth, y, j):
+    """Guard j of ``hybrid.Guards`` at y: the singularity guards (0-2), the envelope's (3-7)."""
+    if j == 0:
+        return gth[0] - abs(y[I_THETA_T])
+    if j == 1:
+        return y[I_THETA] - gth[1]
+    if j == 2:
+        return gth[2] - y[I_THETA]
+    if j == 3:
+        return y[I_L] - gth[3]
+    if j == 4:
+        return gth[4] - y[I_L]
+    if j == 5:
+        return y[I_THETA] - gth[5]
+    if j == 6:
+        return gth[6] - y[I_THETA]
+    return gth[7] - abs(y[I_PHI])
 
 
 @njit
@@ -461,6 +602,24 @@ def _sw_root(
         Fk, HI, HD, wind, ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B,
         R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R,
         TC, WS, WP, TS,
+    )  # fmt: skip
+
+
+@njit
+def _steps(
+    y, f, y_old, tv, iv, E5, E3, K_ext, A, B, C, n_st, A_extra, C_extra, ys, y_new, out5, Hs,
+    gth, genv, R_t, R_h, R_yold, R_y, R_f, R_K0, R_K, R_dense, cache_y, cache_dy,
+    static, direction, F0, Fk, HI, HD, wind,
+    ip, il, perm, ctx, qp, vp, tau, zero6, ddq, Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R,
+    X, u, PB, xg, wg, PR, G, buf, f1, f2, f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
+):  # fmt: skip
+    """:func:`_steps_loop`, the entry called from Python (``FusedSteps.take``)."""
+    _steps_loop(
+        y, f, y_old, tv, iv, E5, E3, K_ext, A, B, C, n_st, A_extra, C_extra, ys, y_new, out5,
+        Hs, gth, genv, R_t, R_h, R_yold, R_y, R_f, R_K0, R_K, R_dense, cache_y, cache_dy,
+        static, direction, F0, Fk, HI, HD, wind, ip, il, perm, ctx, qp, vp, tau, zero6, ddq,
+        Minv, R_TB, omega_TB_B, R_TR, v_N_R, omega_TR_R, X, u, PB, xg, wg, PR, G, buf, f1, f2,
+        f3, p_TN_T, K, PWV, r_R, TC, WS, WP, TS,
     )  # fmt: skip
 
 
@@ -767,6 +926,105 @@ class CompiledStages:
         self.be.calls += n_extra
         self._leave_cache(t_old + C[n_extra - 1] * h, solver._ys, K[-1], _as_python(sc, f12x))
         return True
+
+
+class FusedSteps:
+    """A run's clean DOP853 steps in compiled calls (:func:`_steps_loop`), with buffers for up to
+    ``CAP`` steps a call; made by ``Run.start`` for a run whose inputs are fixed over the run
+    (no held command, no continuous controller), with no progress callback, where the run's
+    stages are compiled. ``take(run, solver)`` returns the clean steps' rows and the status, or
+    None (the Python step's turn)."""
+
+    CAP = 128  # clean steps a call (their rows: ~0.3 MB)
+
+    def __init__(self, stages, guards_limits, has_env, max_steps, min_step, dt, n_grid):
+        from boomdyn.sim.hybrid import _H
+
+        self.stages = stages
+        self._call = _optional(_steps)
+        self._rows = _optional(_grid_rows)
+        n, cap = 12, self.CAP
+        self.tv, self.iv = np.zeros(17), np.zeros(12, np.int64)
+        self.gth = np.array(guards_limits, dtype=float)
+        self.has_env, self.n_env = int(has_env), 8 if has_env else 3
+        self.max_steps, self.min_step, self.dt, self.n_grid = max_steps, min_step, dt, n_grid
+        self.Hs = np.ascontiguousarray(np.array(_H, dtype=float))
+        self.genv, self.out5 = np.zeros(8), np.zeros(5)
+        self.y, self.f, self.y_old, self.y_new = (np.empty(n) for _ in range(4))
+        self.R_t, self.R_h = np.empty((cap, 2)), np.empty(cap)
+        self.R_yold, self.R_y, self.R_f, self.R_K0 = (np.empty((cap, n)) for _ in range(4))
+        self.R_K = np.zeros((cap, 16, n))
+        self.R_dense = np.zeros(cap, dtype=np.bool_)
+        self.F, self.yk = np.empty((7, n)), np.empty(n)
+
+    @property
+    def usable(self) -> bool:
+        return self._call is not None and self._rows is not None
+
+    def take(self, solver, mode, g_sw_old, g_env_old, steps, next_k, F0, sw_on: bool):
+        """Clean steps from the solver's state (its attempts, the interpolant stages the grid
+        needs), the solver left at the last step taken; (clean steps, status, steps, next grid
+        index, g_sw_old, g_env_old) with status 0 (clean steps only), 1 (then a committed step
+        Python finishes) or (2, code, h_abs) for a failed attempt; or None."""
+        st = self.stages
+        sc = st._scalars(solver) if type(solver) is Dop853 and len(solver.y) == 12 else None
+        if sc is None or not _all_float(solver.t, solver.h_abs, solver.t_bound):
+            return None
+        tv, iv = self.tv, self.iv
+        static, direction = sc[0], sc[1]
+        tv[:11] = (
+            solver.t, solver.h_abs, solver.t_bound, solver.rtol, solver.atol,
+            -1 / (solver._order + 1), self.min_step, g_sw_old if sw_on else 0.0, float(F0),
+            direction, self.dt,
+        )  # fmt: skip
+        sw = (1 if static else 2) if sw_on else 0
+        iv[:7] = steps, self.max_steps, sw, self.has_env, next_k, self.n_grid, self.CAP
+        iv[7:] = 0
+        self.genv[: self.n_env] = g_env_old
+        self.y[:], self.f[:] = solver.y, solver.f
+        c = st.cache
+        self._call(
+            self.y, self.f, self.y_old, tv, iv, solver.E5, solver.E3, solver.K_ext, solver.A,
+            solver.B, solver.C, solver.n_stages, solver.A_EXTRA, solver.C_EXTRA, solver._ys,
+            self.y_new, self.out5, self.Hs, self.gth, self.genv, self.R_t, self.R_h,
+            self.R_yold, self.R_y, self.R_f, self.R_K0, self.R_K, self.R_dense, c["y"], c["dy"],
+            *sc, *st.args,
+        )  # fmt: skip
+        n, status, calls = int(iv[7]), int(iv[8]), int(iv[9])
+        st.be.calls += calls
+        if iv[11]:  # the last right-hand side's (t, F12x), as the Python loops leave them
+            c["t"], c["f12x"] = float(tv[14]), _as_python(sc, float(tv[15]))
+        if n or status == 1:  # committed to the last step taken, as Dop853.step leaves it
+            solver.h_previous, solver.y_old, solver._dense = float(tv[12]), self.y_old.copy(), None
+            solver.t_old, solver.t, solver.h_abs = float(tv[11]), float(tv[0]), float(tv[1])
+            solver.y, solver.f = self.y.copy(), self.f.copy()
+            solver.status = "finished" if solver.t >= solver.t_bound else "running"
+        genv = tuple(self.genv[: self.n_env].tolist())
+        head = (n, status, int(iv[0]), int(iv[4]), float(tv[7]), genv)
+        if status == 2:
+            return head[:1] + ((2, int(iv[10]), float(tv[16])),) + head[2:]
+        return head
+
+    def record(self, samples, n, D, k, held_u, mode):
+        """The grid samples of the n clean steps just taken into ``samples`` (the rows
+        ``Run.record_until`` writes for each, the same numbers: the interpolants' rows 3-6 by
+        numpy, ``h * (D @ K)``, one stacked product); returns the next grid index."""
+        idx = np.flatnonzero(self.R_dense[:n])
+        F3 = self.R_h[idx, None, None] * np.matmul(D, self.R_K[idx])
+        fidx = np.zeros(n, np.int64)
+        fidx[idx] = np.arange(len(idx))
+        t_last = float(self.R_t[n - 1, 1])
+        k_max = min(self.n_grid, int((t_last + 1e-12 * max(1.0, t_last)) / self.dt) + 1)
+        r0 = samples.n
+        samples._grow(r0 + max(0, k_max - k + 2))  # a bound on the rows (+1 for rounding)
+        k, r = self._rows(
+            n, self.R_t, self.R_h, self.R_yold, self.R_y, self.R_f, self.R_K0, self.R_dense,
+            F3, fidx, self.dt, k, self.n_grid, samples.t, samples.y, r0, self.F, self.yk,
+        )  # fmt: skip
+        samples.controls[r0:r] = held_u[:6]
+        samples.mode.extend([mode] * (r - r0))
+        samples.n = r
+        return k
 
 
 def compiled_stages(plant, mode_of, inputs, cache, holds=()):

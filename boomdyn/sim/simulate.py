@@ -335,6 +335,7 @@ class _Run:
         self.fixed_inputs = not (c.generic or c.holds)  # inputs(t, y) is c.held throughout
         n_grid = int(math.floor(self.t_final / opt.output_dt + 1e-9))
         self.n_grid, self.next_k = n_grid, 0
+        self.fused = self._fused_steps()
         self.samples = Samples(n_grid + 1, len(y))
         bad = self.guards.initial(y)
         self.record_until(0.0, None, include_hi=True)
@@ -350,6 +351,59 @@ class _Run:
                 ev.detail += " (already at the start)"
                 self.events.append(ev)
                 self.samples.mode[-1] = self.mode
+
+    def _fused_steps(self):
+        """The compiled clean steps (:class:`boomdyn.sim.compiled.FusedSteps`) where they can
+        stand in for the Python loop: compiled stages, inputs fixed over the run, DOP853, no
+        progress callback (set before ``start``); else None."""
+        if self.compiled is None or not self.fixed_inputs or self.method != "DOP853":
+            return None
+        if self.progress is not None:
+            return None
+        from boomdyn.sim.compiled import FusedSteps
+        from boomdyn.sim.hybrid import GUARD_THETA, GUARD_THETA_T
+
+        env = self.guards.envelope
+        limits = [GUARD_THETA_T, GUARD_THETA, math.pi - GUARD_THETA]
+        limits += [0.0] * 5 if env is None else [
+            env.l_min, env.l_max, env.theta_min, env.theta_max, env.phi_max
+        ]  # fmt: skip
+        fs = FusedSteps(
+            self.compiled, limits, env is not None, self.opt.max_steps, self.min_step,
+            self.opt.output_dt, self.n_grid,
+        )  # fmt: skip
+        return fs if fs.usable else None
+
+    def fused_take(self, solver) -> int:
+        """Clean steps in one compiled call, their samples recorded: 0 none taken (the Python
+        step's turn), 1 clean steps only, 2 clean steps (maybe none) and then a committed step
+        for the Python loop to finish (``_after_step`` and the rest)."""
+        g_sw_old = self.g_sw_old
+        got = self.fused.take(
+            solver, self.mode, g_sw_old, self.g_env_old, self.steps, self.next_k, self.F0,
+            g_sw_old is not None,
+        )  # fmt: skip
+        if got is None:
+            return 0
+        n, status, steps, _, g_old, genv = got
+        if n:
+            fs = self.fused
+            self.next_k = fs.record(
+                self.samples, n, solver.D, self.next_k, self.controls.held.u, self.mode
+            )
+            self.steps = steps
+            self.g_sw_old, self.g_env_old = g_old, genv
+            self.t, self.y = float(fs.R_t[n - 1, 1]), fs.R_y[n - 1].copy()
+            if status == 0:  # as take_step leaves it after the last clean step
+                self.h_prev = solver.h_abs if solver.h_abs > 0 else solver.t - solver.t_old
+        if status == 0:
+            return 1 if n else 0
+        if status == 1:
+            return 2
+        _, code, h_abs = status
+        solver.status = "failed"
+        msg = solver.failure_message(code, solver.t, h_abs)
+        raise _Failure(f"integrator failed at t = {solver.t:.9g} s: {msg}")
 
     def sample_controllers(self) -> None:
         """Run the sampled controllers due now; where no channel jumped, f(t, y) of the last
@@ -425,7 +479,16 @@ class _Run:
         self.g_env_old = self.guards(self.y)
         first = True
         while True:
-            self.take_step(solver)
+            taken = 0
+            if self.fused is not None and not (first and self.just_switched is not None):
+                taken = self.fused_take(solver)  # clean steps compiled, their samples taken
+                if taken == 1:
+                    first = False
+                    continue
+            if taken == 2:  # a step the compiled loop committed and left to be finished here
+                self.after_step(solver, None)
+            else:
+                self.take_step(solver)
             t_old, t_new, y_new = solver.t_old, solver.t, solver.y
             g_sw_new = self.g_switch(self.mode, y_new, self.f12x_at(t_new, y_new))
             g_env_new = self.guards(y_new)
@@ -451,7 +514,10 @@ class _Run:
 
     def take_step(self, solver) -> None:
         """One accepted step, with the run's guards on failure, finiteness and cost."""
-        msg = solver.step()
+        self.after_step(solver, solver.step())
+
+    def after_step(self, solver, msg) -> None:
+        """:meth:`take_step`'s checks of the step the solver just took (``msg``: its failure)."""
         if solver.status == "failed":
             raise _Failure(f"integrator failed at t = {solver.t:.9g} s: {msg}")
         if not all_finite(solver.y):
