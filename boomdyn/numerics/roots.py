@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from boomdyn.base.jit import njit
+
 EPS = float(np.finfo(float).eps)
 
 
@@ -70,38 +72,53 @@ def brent(
     c, fc = a, fa  # c: the previous iterate or the other end of the bracket
     d = e = b - a
     for _ in range(maxiter):
-        if (fb > 0.0) == (fc > 0.0):  # keep the root between b and c
-            c, fc = a, fa
-            d = e = b - a
-        if abs(fc) < abs(fb):  # b is the best estimate
-            a, b, c = b, c, b
-            fa, fb, fc = fb, fc, fb
-        tol = 0.5 * (xtol + rtol * abs(b))
-        m = 0.5 * (c - b)
-        if abs(m) <= tol or fb == 0.0:
+        done, a, b, c, fa, fb, fc, d, e = brent_next(a, b, c, fa, fb, fc, d, e, xtol, rtol)
+        if done:
             return b
-        if abs(e) >= tol and abs(fa) > abs(fb):
-            s = fb / fa
-            if a == c:  # secant
-                p, qq = 2.0 * m * s, 1.0 - s
-            else:  # inverse quadratic interpolation
-                qa, r = fa / fc, fb / fc
-                p = s * (2.0 * m * qa * (qa - r) - (b - a) * (r - 1.0))
-                qq = (qa - 1.0) * (r - 1.0) * (s - 1.0)
-            if p > 0.0:
-                qq = -qq
-            else:
-                p = -p
-            if 2.0 * p < min(3.0 * m * qq - abs(tol * qq), abs(e * qq)):
-                e, d = d, p / qq  # accept the interpolation
-            else:
-                d = e = m  # bisection
-        else:
-            d = e = m
-        a, fa = b, fb
-        b += d if abs(d) > tol else math.copysign(tol, m)
         fb = _finite(f(b, *args), "f(x)", b)
     raise RuntimeError(f"brent: no convergence in {maxiter} evaluations (last iterate {b!r})")
+
+
+def brent_next(a, b, c, fa, fb, fc, d, e, xtol, rtol):
+    """One iteration of :func:`brent` on the bracket state (b the best estimate, f(b) = fb):
+    (done, a, b, c, fa, fb, fc, d, e), b the root if done, else the next point to evaluate (its
+    value replaces fb). Plain scalar Python, also compiled into the simulator's root search on
+    the switching function (:data:`brent_next_kernel`, :mod:`boomdyn.sim.compiled`)."""
+    if (fb > 0.0) == (fc > 0.0):  # keep the root between b and c
+        c, fc = a, fa
+        d = e = b - a
+    if abs(fc) < abs(fb):  # b is the best estimate
+        a, b, c = b, c, b
+        fa, fb, fc = fb, fc, fb
+    tol = 0.5 * (xtol + rtol * abs(b))
+    m = 0.5 * (c - b)
+    if abs(m) <= tol or fb == 0.0:
+        return True, a, b, c, fa, fb, fc, d, e
+    if abs(e) >= tol and abs(fa) > abs(fb):
+        s = fb / fa
+        if a == c:  # secant
+            p, qq = 2.0 * m * s, 1.0 - s
+        else:  # inverse quadratic interpolation
+            qa, r = fa / fc, fb / fc
+            p = s * (2.0 * m * qa * (qa - r) - (b - a) * (r - 1.0))
+            qq = (qa - 1.0) * (r - 1.0) * (s - 1.0)
+        if p > 0.0:
+            qq = -qq
+        else:
+            p = -p
+        if 2.0 * p < min(3.0 * m * qq - abs(tol * qq), abs(e * qq)):
+            e, d = d, p / qq  # accept the interpolation
+        else:
+            d = e = m  # bisection
+    else:
+        d = e = m
+    a, fa = b, fb
+    b += d if abs(d) > tol else math.copysign(tol, m)
+    return False, a, b, c, fa, fb, fc, d, e
+
+
+#: :func:`brent_next` compiled (for the compiled loops; :func:`brent` calls the plain function)
+brent_next_kernel = njit(brent_next)
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ from boomdyn.numerics.integrators import (
     _rms_error_norm,
     _stage_state,
 )
-from boomdyn.numerics.roots import NonFiniteError, _finite
+from boomdyn.numerics.roots import NonFiniteError, _finite, brent_next_kernel
 from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
 from boomdyn.sim.hybrid import _hermite_positive
 from boomdyn.sim.plant import _assemble_dy, _assemble_static, _sample_out, _split
@@ -423,37 +423,10 @@ def _sw_root_loop(
     c, fc = a, fa
     d = e = b - a
     for _ in range(maxiter):
-        if (fb > 0.0) == (fc > 0.0):
-            c, fc = a, fa
-            d = e = b - a
-        if abs(fc) < abs(fb):
-            a, b, c = b, c, b
-            fa, fb, fc = fb, fc, fb
-        tol = 0.5 * (xtol + rtol * abs(b))
-        m = 0.5 * (c - b)
-        if abs(m) <= tol or fb == 0.0:
+        done, a, b, c, fa, fb, fc, d, e = brent_next_kernel(a, b, c, fa, fb, fc, d, e, xtol, rtol)
+        if done:
             out[0] = b
             return 0
-        if abs(e) >= tol and abs(fa) > abs(fb):
-            s = fb / fa
-            if a == c:
-                p, qq = 2.0 * m * s, 1.0 - s
-            else:
-                qa, r = fa / fc, fb / fc
-                p = s * (2.0 * m * qa * (qa - r) - (b - a) * (r - 1.0))
-                qq = (qa - 1.0) * (r - 1.0) * (s - 1.0)
-            if p > 0.0:
-                qq = -qq
-            else:
-                p = -p
-            if 2.0 * p < min(3.0 * m * qq - abs(tol * qq), abs(e * qq)):
-                e, d = d, p / qq
-            else:
-                d = e = m
-        else:
-            d = e = m
-        a, fa = b, fb
-        b += d if abs(d) > tol else math.copysign(tol, m)
         fb = _g_sw(b, F0g, F, y_old, t_old, h, yk, dy, static, direction, F0, Fk, HI, HD, wind,
                    args, args2, TC, WS, WP, TS)  # fmt: skip
         n += 1
