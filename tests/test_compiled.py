@@ -312,6 +312,27 @@ def test_fused_clean_steps_bit_for_bit(system, monkeypatch):
 
 
 @needs_shim
+def test_fused_steps_of_the_always_static_model_test_no_switching(system, monkeypatch):
+    """The always-static model has no switching function: every fused call runs with the
+    switching tests off (a float left in the run's g_sw_old turned them on in the next call:
+    steps handed back for nothing; found by review)."""
+    from boomdyn.sim.simulate import SimOptions, simulate
+
+    s, tr = system
+    flags, take = [], compiled.FusedSteps.take
+
+    def spied(self, *a):
+        flags.append((a[2], a[-1]))  # (g_sw_old, sw_on)
+        return take(self, *a)
+
+    monkeypatch.setattr(compiled.FusedSteps, "take", spied)
+    y0 = tr.y0.copy()
+    y0[6:] += np.random.default_rng(3).normal(0.0, 0.2, 6)
+    simulate(s.plant, y0, 30.0, inputs=tr.inputs, options=SimOptions(eb_mode="static"))
+    assert len(flags) >= 2 and all(g is None and not on for g, on in flags)
+
+
+@needs_shim
 def test_fused_attempt_failure_is_the_solvers(system):
     """An attempt failure inside the fused steps (a state whose forces overflow: the step
     collapses) is left uncommitted and reported as ``Dop853.step`` reports it: the same message

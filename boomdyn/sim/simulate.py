@@ -392,7 +392,9 @@ class _Run:
                 self.samples, n, solver.D, self.next_k, self.controls.held.u, self.mode
             )
             self.steps = steps
-            self.g_sw_old, self.g_env_old = g_old, genv
+            self.g_env_old = genv
+            if g_sw_old is not None:  # None: the always-static model has no switching function
+                self.g_sw_old = g_old
             self.t, self.y = float(fs.R_t[n - 1, 1]), fs.R_y[n - 1].copy()
             if status == 0:  # as take_step leaves it after the last clean step
                 self.h_prev = solver.h_abs if solver.h_abs > 0 else solver.t - solver.t_old
