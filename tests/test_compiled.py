@@ -333,27 +333,6 @@ def test_fused_steps_of_the_always_static_model_test_no_switching(system, monkey
 
 
 @needs_shim
-def test_no_fused_steps_where_numpy_raises(system, monkeypatch):
-    """Under a raising numpy errstate the run keeps the Python step loop (an error raised by
-    the interpolants' products must come from its own step, not from a batch of them)."""
-    from boomdyn.sim import simulate
-
-    s, tr = system
-    made = []
-    original = simulate._Run._fused_steps
-
-    def spied(self):
-        made.append(original(self))
-        return made[-1]
-
-    monkeypatch.setattr(simulate._Run, "_fused_steps", spied)
-    simulate.simulate(s.plant, tr.y0, 1.0, inputs=tr.inputs)
-    with np.errstate(over="raise"):
-        simulate.simulate(s.plant, tr.y0, 1.0, inputs=tr.inputs)
-    assert made[0] is not None and made[1] is None
-
-
-@needs_shim
 def test_fused_attempt_failure_is_the_solvers(system):
     """An attempt failure inside the fused steps (a state whose forces overflow: the step
     collapses) is left uncommitted and reported as ``Dop853.step`` reports it: the same message

@@ -355,14 +355,11 @@ class _Run:
     def _fused_steps(self):
         """The compiled clean steps (:class:`boomdyn.sim.compiled.FusedSteps`) where they can
         stand in for the Python loop: compiled stages, inputs fixed over the run, DOP853, no
-        progress callback (set before ``start``), numpy's floating-point errors ignored or
-        warned of (a raised one must come from the step whose numbers raise it); else None."""
+        progress callback (set before ``start``); else None."""
         if self.compiled is None or not self.fixed_inputs or self.method != "DOP853":
             return None
         if self.progress is not None:
             return None
-        if not set(np.geterr().values()) <= {"ignore", "warn"}:  # numpy raising or calling:
-            return None  # the interpolants' products stay one per step, where the loop is
         from boomdyn.sim.compiled import FusedSteps
         from boomdyn.sim.hybrid import GUARD_THETA, GUARD_THETA_T
 
