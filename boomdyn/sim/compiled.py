@@ -905,8 +905,8 @@ class FusedSteps:
     """A run's clean DOP853 steps in compiled calls (:func:`_steps_loop`), with buffers for up to
     ``CAP`` steps a call; made by ``Run.start`` for a run whose inputs are fixed over the run
     (no held command, no continuous controller), with no progress callback, where the run's
-    stages are compiled. ``take(run, solver)`` returns the clean steps' rows and the status, or
-    None (the Python step's turn)."""
+    stages are compiled. :meth:`take` takes the clean steps (or returns None: the Python
+    step's turn), :meth:`record` their grid samples."""
 
     CAP = 128  # clean steps a call (their rows: ~0.3 MB)
 
@@ -936,8 +936,8 @@ class FusedSteps:
 
     def take(self, solver, mode, g_sw_old, g_env_old, steps, next_k, F0, sw_on: bool):
         """Clean steps from the solver's state (its attempts, the interpolant stages the grid
-        needs), the solver left at the last step taken; (clean steps, status, steps, next grid
-        index, g_sw_old, g_env_old) with status 0 (clean steps only), 1 (then a committed step
+        needs), the solver left at the last step taken; (clean steps, status, steps, g_sw_old,
+        g_env_old) with status 0 (clean steps only), 1 (then a committed step
         Python finishes) or (2, code, h_abs) for a failed attempt; or None."""
         st = self.stages
         sc = st._scalars(solver) if type(solver) is Dop853 and len(solver.y) == 12 else None
@@ -973,7 +973,7 @@ class FusedSteps:
             solver.y, solver.f = self.y.copy(), self.f.copy()
             solver.status = "finished" if solver.t >= solver.t_bound else "running"
         genv = tuple(self.genv[: self.n_env].tolist())
-        head = (n, status, int(iv[0]), int(iv[4]), float(tv[7]), genv)
+        head = (n, status, int(iv[0]), float(tv[7]), genv)
         if status == 2:
             return head[:1] + ((2, int(iv[10]), float(tv[16])),) + head[2:]
         return head

@@ -385,7 +385,7 @@ class _Run:
         )  # fmt: skip
         if got is None:
             return 0
-        n, status, steps, _, g_old, genv = got
+        n, status, steps, g_old, genv = got
         if n:
             fs = self.fused
             self.next_k = fs.record(

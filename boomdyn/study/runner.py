@@ -229,9 +229,12 @@ class SummaryRows(list):
         return json_list_text(self.texts)
 
 
-def summary(srun: ScenarioRun) -> list:
+def summary(srun: ScenarioRun) -> SummaryRows:
     """summary.json content: one entry per case (degrees and units in the names)."""
-    return [case_summary(run) for run in srun.runs]
+    rows = SummaryRows()
+    for run in srun.runs:
+        rows.append(case_summary(run))
+    return rows
 
 
 def case_summary(run: CaseRun) -> dict:
@@ -308,7 +311,7 @@ def write_scenario(
     csvs: bool = True,
     written: dict | None = None,
     figure=None,
-    rows: list | None = None,
+    rows: SummaryRows | None = None,
 ) -> None:
     """DIR/<case>.csv for each case (unless ``csvs`` is false: written by :func:`write_case` as
     each case ended), DIR/summary.json (a list of cases), DIR/trim.json and DIR/<scenario>.<fmt>
@@ -317,15 +320,13 @@ def write_scenario(
     dict): a file whose text has not changed since is not written again. ``figure``: a
     :class:`~boomdyn.study.plotfork.FigureChild` that draws the figure (else, or if it fails,
     it is drawn here: the same bytes). ``rows``: :func:`summary` of ``srun``, where the caller
-    keeps it (a run refreshing its files adds each case's row once; a :class:`SummaryRows`
-    keeps each row's JSON too)."""
+    keeps it (a run refreshing its files adds each case's row, and its JSON, once)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if csvs:
         for run in srun.runs:
             write_case(run, out_dir)
     rows = summary(srun) if rows is None else rows
-    rows_text = rows.json() if isinstance(rows, SummaryRows) else json_text(rows)
-    files = {out_dir / "summary.json": rows_text, out_dir / "trim.json": None}
+    files = {out_dir / "summary.json": rows.json(), out_dir / "trim.json": None}
     cases = [run.case for run in srun.runs]
     if not all(c.environment.still for c in cases):  # still-air scenarios keep their files
         files[out_dir / "summary.md"] = summary_table(srun.scenario.title, rows, cases)
