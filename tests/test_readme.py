@@ -154,3 +154,141 @@ def test_readme_commands_in_a_fresh_clone(tmp_path):
     assert "meshcat" in installed
     for test_only in ("pytest", "ruff", "mujoco", "pybullet"):  # make demo: runtime + viewer
         assert re.search(rf"^{test_only}\s", installed, re.M) is None, test_only
+
+
+# -- Markdown structure (issue 24) ----------------------------------------------------------------
+# README line ~103 had text after a closing fence ("``` Every parameter ..."): CommonMark does not
+# close a fence there, so GitHub rendered the next ~40 lines, "## Sweeps" included, as code.
+
+FENCE = re.compile(r"^(?P<indent> {0,3})(?P<fence>`{3,}|~{3,})(?P<rest>.*)$")
+ATX = re.compile(r"^ {0,3}(#{1,6})(?:[ \t]+|$)")
+
+
+def markdown_problems(text: str) -> list[str]:
+    """The Markdown structure faults of ``text``, CommonMark's fence rules (one string each).
+
+    A fence opens with 3 or more backticks or tildes (indented 0-3 spaces, or inside a list
+    item), then an optional info string (no backtick in a backtick fence's). It closes only on a
+    line of the same character, at least as many of them, and nothing but spaces or tabs after
+    them; any other line is the block's content. Reported: a line inside a block that starts
+    like a closing fence but has more on it (GitHub shows the rest of the file as code), a block
+    that is never closed, and a line inside a block that reads as a heading (``##``..., or
+    ``#`` in a block without a language); also a heading in the text without a space after its
+    ``#`` marks (``##Title`` is a paragraph).
+    """
+    problems, fence = [], None  # fence: (char, length, line number) of the open block
+    lang = ""
+    for n, line in enumerate(text.splitlines(), 1):
+        body = line.lstrip(" ")
+        if line.startswith("    ") and fence is None:
+            # indented 4+: an indented code block, or a fence inside a list item
+            m = FENCE.match(body)
+        else:
+            m = FENCE.match(line)
+        if fence is None:
+            if m is None:
+                if re.match(r"^ {0,3}#{1,6}[^#\s]", line):
+                    problems.append(f"line {n}: '{line[:40]}' needs a space after the #")
+                continue
+            char, rest = m["fence"][0], m["rest"]
+            if char == "`" and "`" in rest:
+                continue  # inline code spanning the line, not a fence
+            fence, lang = (char, len(m["fence"]), n), rest.strip().split(" ")[0]
+            continue
+        char, length, start = fence
+        if m is not None and m["fence"][0] == char and len(m["fence"]) >= length:
+            if m["rest"].strip(" \t") == "":
+                fence = None  # a closing fence
+                continue
+            problems.append(
+                f"line {n}: '{line[:40]}' does not close the block of line {start} (text after "
+                "the fence): the rest renders as code"
+            )
+        if re.match(r"^ {0,3}#{2,6}[ \t]", line) or (lang == "" and ATX.match(line)):
+            problems.append(
+                f"line {n}: heading '{line[:40]}' inside the code block of line {start}"
+            )
+    if fence is not None:
+        problems.append(f"the code block of line {fence[2]} is never closed")
+    return problems
+
+
+def markdown_headings(text: str) -> list[str]:
+    """The ATX headings of ``text`` outside code blocks (as rendered), in order."""
+    out, fence = [], None
+    for line in text.splitlines():
+        m = FENCE.match(line.lstrip(" ") if line.startswith("    ") else line)
+        if fence is None and m is not None and not (m["fence"][0] == "`" and "`" in m["rest"]):
+            fence = (m["fence"][0], len(m["fence"]))
+        elif fence is not None:
+            if (
+                m is not None
+                and m["fence"][0] == fence[0]
+                and len(m["fence"]) >= fence[1]
+                and m["rest"].strip(" \t") == ""
+            ):
+                fence = None
+        elif ATX.match(line):
+            out.append(line.strip())
+    return out
+
+
+MARKDOWN_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+@pytest.mark.parametrize("doc", MARKDOWN_FILES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_markdown_fences_balanced_and_headings_outside_code(doc):
+    text = doc.read_text()
+    assert markdown_problems(text) == [], doc
+    # every line that starts a heading is rendered as one (none is swallowed by a code block)
+    fenced_hashes = [ln.strip() for ln in text.splitlines() if re.match(r"^#{2,6} ", ln)]
+    assert [h for h in markdown_headings(text) if h.startswith("##")] == fenced_hashes
+
+
+def test_readme_sections_render_as_headings():
+    heads = markdown_headings((ROOT / "README.md").read_text())
+    for want in ("## The paper's study", "## Sweeps: thousands of cases", "## Reliability"):
+        assert any(h.startswith(want) for h in heads), (want, heads)
+
+
+@pytest.mark.parametrize(
+    "text,problem",
+    [
+        ("```sh\nls\n``` Every file is checked\n\n## Next\n", "does not close"),  # the README's
+        ("~~~toml\na = 1\n~~~ trailing\n~~~\n", "does not close"),
+        ("```\ncode\n", "never closed"),
+        ("````md\n```\n## inner\n```\n````\n", "heading"),  # a shorter fence does not close
+        ("```python\nx = 1\n```python\n", "never closed"),  # a closing fence has no info string
+        ("~~~\n```\n~~~\n##Title\n", "space after"),
+        ("```\n# a title\n```\n", "heading"),
+    ],
+)
+def test_markdown_checker_finds_the_faults(text, problem):
+    problems = markdown_problems(text)
+    assert any(problem in p for p in problems), problems
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "```sh\nls   # a comment\n```\n\nText.\n## Heading\n",
+        "~~~ toml\n[a]\n~~~   \n",  # info string with a space, closing fence with spaces
+        "````\n```\nnot a close\n```\n````\n",
+        "- item\n\n  ```sh\n  ls\n  ```\n",  # inside a list item
+        "```python\n# a comment in code\n```\n",
+        "Inline ``` `code` ``` is not a fence.\n",
+    ],
+)
+def test_markdown_checker_accepts_valid_structure(text):
+    assert markdown_problems(text) == []
+
+
+def test_markdown_agrees_with_a_commonmark_parser():
+    """Where markdown-it-py (a CommonMark implementation) is installed: its headings are ours."""
+    markdown_it = pytest.importorskip("markdown_it")
+    for doc in MARKDOWN_FILES:
+        text = doc.read_text()
+        tokens = markdown_it.MarkdownIt("commonmark").parse(text)
+        theirs = [tokens[k + 1].content for k, t in enumerate(tokens) if t.type == "heading_open"]
+        ours = [re.sub(r"^#+\s*", "", h).rstrip("# ").strip() for h in markdown_headings(text)]
+        assert ours == theirs, doc
