@@ -17,20 +17,25 @@ A :class:`ControlSystem` holds every channel of :data:`~boomdyn.sim.protocols.CH
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import fields
 
 import numpy as np
 
 from boomdyn.base.jit import njit
 from boomdyn.dynamics.kinematics import COORDINATES
+from boomdyn.numerics.integrators import all_finite
 from boomdyn.sim.protocols import (
     CHANNELS,
     COMMAND_KINDS,
     ChannelLimit,
     ChannelLimits,
     Measurement,
+    PluginError,
+    describe,
     is_continuous,
     is_sampled,
+    real_number,
 )
 
 DEG = math.pi / 180.0
@@ -109,42 +114,246 @@ def euler_zyx(R: np.ndarray) -> np.ndarray:
     )
 
 
-def validate_controllers(controllers) -> tuple[list, list]:
-    """(sampled, continuous) controllers; ValueError naming the controller and the reason if one
-    breaks the protocol or two command the same channel."""
-    sampled, continuous, owner = [], [], {}
-    for c in controllers:
-        name = getattr(c, "name", type(c).__name__)
-        if is_sampled(c):
-            sampled.append(c)
-            dt = c.sample_time_s
-            ok = isinstance(dt, int | float) and not isinstance(dt, bool) and math.isfinite(dt)
-            if not ok or not MIN_SAMPLE_TIME <= dt <= MAX_SAMPLE_TIME:
-                raise ValueError(
-                    f"controller {name!r}: sample_time_s must be in [{MIN_SAMPLE_TIME:g}, "
-                    f"{MAX_SAMPLE_TIME:g}] s, got {dt!r}"
-                )
-        elif is_continuous(c):
-            continuous.append(c)
-        else:
-            raise ValueError(
-                f"controller {name!r} is neither sampled (sample_time_s, update) nor continuous "
-                "(derivatives, output): see boomdyn.sim.protocols"
+#: the members each protocol needs (callables marked with "()")
+_SAMPLED_MEMBERS = ("sample_time_s", "commands", "reset()", "update()")
+_CONTINUOUS_MEMBERS = ("state_names", "commands", "initial_state()", "derivatives()", "output()")
+
+
+def _missing(c, members) -> list:
+    """The members of ``members`` that ``c`` lacks (or has, but not callable, for "name()")."""
+    out = []
+    for m in members:
+        name = m.rstrip("()")
+        if not hasattr(c, name) or (m.endswith("()") and not callable(getattr(c, name))):
+            out.append(m)
+    return out
+
+
+def _protocol_of(c, who: str) -> str:
+    """The protocol ``c`` follows ("sampled" or "continuous"), checked member by member."""
+    if isinstance(c, type):
+        raise PluginError(f"{who} is a class, not an instance: pass {c.__name__}(...)")
+    if is_sampled(c):
+        looks_sampled = True
+    elif is_continuous(c):
+        looks_sampled = False
+    else:  # a partial one: judged by the protocol whose members it has more of
+        n_s = len(_SAMPLED_MEMBERS) - len(_missing(c, _SAMPLED_MEMBERS))
+        n_c = len(_CONTINUOUS_MEMBERS) - len(_missing(c, _CONTINUOUS_MEMBERS))
+        shared = int(hasattr(c, "commands"))  # a member of both: not a sign of either
+        if max(n_s, n_c) <= shared:
+            raise PluginError(
+                f"{who} is neither sampled (sample_time_s, commands, reset(), update()) nor "
+                "continuous (state_names, commands, initial_state(), derivatives(), output()): "
+                "see boomdyn.sim.protocols"
             )
-        for ch, kind in dict(c.commands).items():
-            if ch not in CHANNELS:
-                raise ValueError(f"controller {name!r}: unknown channel {ch!r} (known: {CHANNELS})")
-            if kind not in COMMAND_KINDS or (is_continuous(c) and kind != "position"):
-                raise ValueError(f"controller {name!r}: channel {ch!r} cannot take {kind!r}")
-            if getattr(c, "adds", False):
+        looks_sampled = n_s >= n_c
+    kind, members = (
+        ("sampled", _SAMPLED_MEMBERS) if looks_sampled else ("continuous", _CONTINUOUS_MEMBERS)
+    )
+    missing = _missing(c, members)
+    if missing:
+        raise PluginError(
+            f"{who}: missing {', '.join(missing)} (a {kind} controller needs "
+            f"{', '.join(members)}: see boomdyn.sim.protocols)"
+        )
+    return kind
+
+
+def sample_time(c, who: str) -> float:
+    """A sampled controller's ``sample_time_s`` as a float [s]: any real finite number (numpy
+    scalars included, never a bool) in [MIN_SAMPLE_TIME, MAX_SAMPLE_TIME]; else PluginError."""
+    raw = c.sample_time_s
+    dt = real_number(raw)
+    if dt is None:
+        raise PluginError(
+            f"{who}: sample_time_s must be a real number of seconds, got "
+            f"{type(raw).__name__} {raw!r}"
+        )
+    if not (math.isfinite(dt) and MIN_SAMPLE_TIME <= dt <= MAX_SAMPLE_TIME):
+        raise PluginError(
+            f"{who}: sample_time_s must be in [{MIN_SAMPLE_TIME:g}, {MAX_SAMPLE_TIME:g}] s, "
+            f"got {raw!r}"
+        )
+    return dt
+
+
+def _commands(c, who: str, kind: str) -> dict:
+    """The controller's ``commands`` as a dict channel -> kind, checked."""
+    raw = c.commands
+    if not isinstance(raw, Mapping):
+        raise PluginError(
+            f"{who}: commands must be a mapping channel -> 'rate' or 'position', got "
+            f"{type(raw).__name__}"
+        )
+    out = dict(raw)
+    for ch, how in out.items():
+        if ch not in CHANNELS:
+            raise PluginError(f"{who}: unknown channel {ch!r} (known: {', '.join(CHANNELS)})")
+        if how not in COMMAND_KINDS or (kind == "continuous" and how != "position"):
+            allowed = "'position'" if kind == "continuous" else "'rate' or 'position'"
+            raise PluginError(f"{who}: channel {ch!r} cannot take {how!r} (expected {allowed})")
+    return out
+
+
+def validate_controllers(controllers) -> tuple[list, list]:
+    """(sampled, continuous) controllers, each checked once against its protocol (members,
+    ``commands``, sample time, state names); PluginError (a ValueError) naming the controller
+    and the member if one breaks it, or if two command the same channel."""
+    plugs = checked_controllers(controllers)
+    return [p.c for p in plugs if p.kind == "sampled"], [
+        p.c for p in plugs if p.kind == "continuous"
+    ]
+
+
+class Plug:
+    """One controller as checked when the run is built: the object ``c``, its protocol
+    ``kind``, its description ``who`` (for messages), its name, ``commands`` (a dict), sample
+    time [s] (sampled) or number of states (continuous), and whether it ``adds``."""
+
+    __slots__ = ("c", "kind", "who", "name", "commands", "dt", "n", "adds")
+
+    def __init__(self, c, kind, who, name, commands, dt, n, adds):
+        self.c, self.kind, self.who, self.name = c, kind, who, name
+        self.commands, self.dt, self.n, self.adds = commands, dt, n, adds
+
+
+def checked_controllers(controllers) -> list:
+    """:class:`Plug` of each controller, in order (see :func:`validate_controllers`)."""
+    if controllers is None:
+        return []
+    if is_sampled(controllers) or is_continuous(controllers):  # one controller, not a list
+        controllers = [controllers]
+    if isinstance(controllers, str | bytes | Mapping):
+        raise PluginError(
+            f"controllers must be a sequence of controllers, got {type(controllers).__name__}"
+        )
+    try:
+        controllers = list(controllers)
+    except TypeError:
+        raise PluginError(
+            "controllers must be a sequence of controllers (boomdyn.sim.protocols), got "
+            f"{type(controllers).__name__}"
+        ) from None
+    plugs, owner, state_owner = [], {}, {}
+    for c in controllers:
+        who = describe(c)
+        name = getattr(c, "name", type(c).__name__)
+        if not isinstance(name, str) or not name:
+            raise PluginError(f"{who}: name must be a non-empty string, got {name!r}")
+        kind = _protocol_of(c, who)
+        commands = _commands(c, who, kind)
+        dt, n = None, 0
+        if kind == "sampled":
+            dt = sample_time(c, who)
+        else:
+            names = c.state_names
+            if isinstance(names, str) or not hasattr(names, "__len__"):
+                raise PluginError(
+                    f"{who}: state_names must be a sequence of names, got {type(names).__name__}"
+                )
+            n = len(names)
+            if n and name in state_owner:
+                raise PluginError(
+                    f"{who}: another controller with states is named {name!r} too (the "
+                    "result keeps each one's states under its name)"
+                )
+            state_owner[name] = who
+        adds = bool(getattr(c, "adds", False))
+        for ch in commands:
+            if adds:
                 continue
             if ch in owner:
-                raise ValueError(
+                raise PluginError(
                     f"channel {ch!r} is commanded by both {owner[ch]!r} and {name!r} "
                     "(a channel has at most one controller)"
                 )
             owner[ch] = name
-    return sampled, continuous
+        plugs.append(Plug(c, kind, who, name, commands, dt, n, adds))
+    return plugs
+
+
+def _fault(who: str, what: str, t: float) -> PluginError:
+    return PluginError(f"{who}: {what} at t = {t:.9g} s")
+
+
+def _call(plug, method: str, t: float, *args):
+    """``plug.c.<method>(*args)``, an exception inside it a PluginError naming the plug-in."""
+    try:
+        return getattr(plug.c, method)(*args)
+    except PluginError:
+        raise
+    except Exception as exc:
+        raise _fault(plug.who, f"{method}() raised {type(exc).__name__}: {exc}", t) from exc
+
+
+def _command_map(plug, out, method: str, t: float) -> Mapping:
+    """A controller's returned commands, checked to be a mapping (channel -> value)."""
+    if type(out) is dict or isinstance(out, Mapping):
+        return out
+    raise _fault(
+        plug.who,
+        f"returned {type(out).__name__} for {method}(), expected a mapping channel -> value",
+        t,
+    )
+
+
+def command_value(plug, ch, value, t: float, finite_state=True) -> float:
+    """One returned command as a float: on a channel the controller declared, a real number,
+    finite (a NaN or an infinity is a fault, never clipped to a limit; with ``finite_state``
+    False, the state it was computed from was not finite either: the value is passed on and the
+    integrator's finiteness check ends the run)."""
+    v = real_number(value)
+    if ch not in plug.commands:
+        raise _fault(
+            plug.who,
+            f"returned an undeclared channel {ch!r} (its commands: "
+            f"{', '.join(plug.commands) or 'none'})",
+            t,
+        )
+    if v is None:
+        raise _fault(
+            plug.who,
+            f"returned {type(value).__name__} {value!r} for channel {ch!r}, expected a real "
+            f"number ({plug.commands[ch]}, rad or N)",
+            t,
+        )
+    if not math.isfinite(v) and finite_state:
+        raise _fault(plug.who, f"commanded {v!r} on channel {ch!r} (a command must be finite)", t)
+    return v
+
+
+def _state_vector(plug, raw, n: int, method: str, t: float) -> np.ndarray:
+    """A continuous controller's returned state vector (initial state or derivatives), checked:
+    real numbers, shape (n,) (a scalar for one state), finite."""
+    x = raw
+    if type(x) is not np.ndarray or x.dtype != np.float64:
+        try:
+            x = np.asarray(raw)
+        except Exception:  # an object numpy cannot take at all
+            x = np.asarray(None)
+        if x.dtype.kind not in "fiu":
+            raise _fault(
+                plug.who,
+                f"returned {type(raw).__name__} for {method}(), expected {n} real numbers",
+                t,
+            )
+        x = x.astype(float)
+    if x.shape != (n,):
+        if x.size == n and x.ndim <= 1:
+            x = x.reshape(n)
+        else:
+            raise _fault(
+                plug.who,
+                f"{method}() returned shape {x.shape}, expected ({n},) (its state_names)",
+                t,
+            )
+    if n and not all_finite(x):
+        names = getattr(plug.c, "state_names", ()) if method != "fused_gains" else ()
+        names = [str(v) for v in names] if len(names) == n else [f"[{i}]" for i in range(n)]
+        bad = [k for k, v in zip(names, x.tolist(), strict=True) if not math.isfinite(v)]
+        raise _fault(plug.who, f"{method}() returned non-finite values for {', '.join(bad)}", t)
+    return x
 
 
 @njit
@@ -241,13 +450,20 @@ __all__ = [
 ]
 
 
-def _fused_gains(c, plant):
-    """The fused gains a continuous controller offers, if the plant's kernel can take them."""
+def _fused_gains(plug, plant):
+    """The fused gains a continuous controller offers, if the plant's kernel can take them:
+    five real finite numbers (enabled, k_alpha, k_q, k_p, k_r) and a real finite ``alpha_ref``;
+    else PluginError naming it."""
+    c = plug.c
     fn = getattr(c, "fused_gains", None)
     aero = plant.aero
     if fn is None or aero is None or not aero._fused:
         return None
-    return np.asarray(fn(), dtype=float)
+    g = _state_vector(plug, _call(plug, "fused_gains", 0.0), 5, "fused_gains", 0.0)
+    a = real_number(getattr(c, "alpha_ref", None))
+    if a is None or not math.isfinite(a):
+        raise PluginError(f"{plug.who}: alpha_ref must be a real finite number [rad] (fused gains)")
+    return g
 
 
 class ControlSystem:
@@ -264,26 +480,33 @@ class ControlSystem:
     """
 
     def __init__(self, controllers, inputs, limits, plant, measure, wind):
-        self.sampled, continuous = validate_controllers(controllers)
+        plugs = checked_controllers(controllers)
+        self.sampled_plugs = [p for p in plugs if p.kind == "sampled"]
+        self.sampled = [p.c for p in self.sampled_plugs]
         self.measure = measure
         self.held = inputs.copy(augmentation=np.zeros(5), wind=wind)
         self.base = inputs.channels()
-        self.generic = []
-        for c in continuous:
-            gains = _fused_gains(c, plant)
+        self.generic, self.generic_plugs = [], []
+        for p in plugs:
+            if p.kind != "continuous":
+                continue
+            gains = _fused_gains(p, plant)
             if gains is None:
-                self.generic.append(c)
+                self.generic.append(p.c)
+                self.generic_plugs.append(p)
             else:  # the augmentation plug-in selects the kernel's fused path
-                self.held.augmentation, self.held.alpha_ref = gains, float(c.alpha_ref)
-        chans = {ch for c in self.sampled for ch in c.commands}
+                self.held.augmentation, self.held.alpha_ref = gains, float(p.c.alpha_ref)
+        chans = {ch for p in self.sampled_plugs for ch in p.commands}
         self.holds = [ChannelHold(ch, self.base[ch], limits[ch]) for ch in CHANNELS if ch in chans]
         self.hold_of = {h.name: h for h in self.holds}
         self.limits = limits
+        self.clip = {ch: limits[ch].clip for ch in CHANNELS}
         self.next_sample = [0.0] * len(self.sampled)
         self.t_next = 0.0 if self.sampled else math.inf  # the earliest next sample [s]
         self.t_arrive = math.inf  # the earliest arrival of a slewing channel [s]
-        self.sizes = [len(c.state_names) for c in self.generic]
+        self.sizes = [p.n for p in self.generic_plugs]
         self.n_states = sum(self.sizes)
+        self.state_keys = [p.name for p in self.generic_plugs]
 
     def inputs_at(self, t: float):
         """Inputs at time t from the sampled holds (one reused object: read it before the next
@@ -312,7 +535,8 @@ class ControlSystem:
 
     def sample(self, t: float, y, mode, plant) -> bool:
         """Run every sampled controller due at t (in order); True if a channel's value jumped
-        (the right-hand side at t changes)."""
+        (the right-hand side at t changes). What a controller returns is checked: a mapping of
+        its declared channels to real finite numbers (else PluginError naming it)."""
         if t < self.t_next - 1e-12:
             return False
         jumped, slews, inp = False, self.t_arrive != math.inf, None
@@ -321,66 +545,77 @@ class ControlSystem:
                 continue
             if inp is None:  # the inputs with the commands of the controllers run so far
                 inp = self.with_continuous(t, y, mode) if self.generic else self.inputs_at(t)
-            c = self.sampled[i]
+            p = self.sampled_plugs[i]
             out = plant.evaluate(t, y[:12], mode, inp)  # loads with the held commands
             m = self.measure(t, y, mode, inp, out)
-            for ch, value in c.update(m).items():
-                kind = c.commands.get(ch)
-                if kind is None:
-                    raise TypeError(f"controller {c.name!r} returned an undeclared channel {ch!r}")
-                if not math.isfinite(value):
-                    raise FloatingPointError(f"controller {c.name!r}: {ch} = {value!r} at t = {t}")
+            got = _command_map(p, _call(p, "update", t, m), "update", t)
+            for ch, value in got.items():
+                value = command_value(p, ch, value, t)
                 h = self.hold_of[ch]
-                if kind == "rate":
+                if p.commands[ch] == "rate":
                     h.command_rate(t, value)
                 else:
                     jumped |= h.command_position(t, value)
                     slews = True
                 inp = None
-            self.next_sample[i] = tn + c.sample_time_s
+            self.next_sample[i] = tn + p.dt
         self.t_next = min(self.next_sample)
         if slews:  # a slew began, or a command ended one
             self.t_arrive = min((h.t_arrive for h in self.holds), default=math.inf)
         return jumped
 
     def with_continuous(self, t, y, mode):
-        """Inputs at (t, y): the holds, then the generic continuous controllers' outputs."""
+        """Inputs at (t, y): the holds, then the generic continuous controllers' outputs
+        (checked: declared channels, real finite numbers; a non-finite output is a fault naming
+        the controller and the channel, never clipped)."""
         held = self.inputs_at(t)
         if not self.generic:
             return held
         m = self.measure(t, y, mode, held)
         k = 12
-        for c, n in zip(self.generic, self.sizes, strict=True):
+        clip = self.clip
+        for p, n in zip(self.generic_plugs, self.sizes, strict=True):
             x = y[k : k + n]
-            adds = getattr(c, "adds", False)
-            for ch, value in dict(c.output(t, x, m)).items():
-                base = getattr(held, ch) if adds else 0.0
-                setattr(held, ch, self.limits[ch].clip(base + float(value)))
+            got = _command_map(p, _call(p, "output", t, t, x, m), "output", t)
+            for ch, value in got.items():
+                if not (isinstance(value, float) and math.isfinite(value) and ch in p.commands):
+                    value = command_value(p, ch, value, t, all_finite(y))
+                base = getattr(held, ch) if p.adds else 0.0
+                setattr(held, ch, clip[ch](base + value))
             k += n
         return held
 
     def derivatives(self, t, y, mode, dy) -> None:
         """dy[12:] of the generic continuous controllers' states (after :meth:`with_continuous`
-        set the inputs at (t, y))."""
+        set the inputs at (t, y)); checked: shape (n,), real, finite where the state is."""
         m = self.measure(t, y, mode, self.held)
         k = 12
-        for c, n in zip(self.generic, self.sizes, strict=True):
+        for p, n in zip(self.generic_plugs, self.sizes, strict=True):
             if n:
-                dy[k : k + n] = c.derivatives(t, y[k : k + n], m)
+                d = _call(p, "derivatives", t, t, y[k : k + n], m)
+                if (
+                    type(d) is not np.ndarray
+                    or d.dtype != np.float64
+                    or d.shape != (n,)
+                    or not all_finite(d)
+                ):
+                    if all_finite(y):
+                        d = _state_vector(p, d, n, "derivatives", t)
+                dy[k : k + n] = d
             k += n
 
     def initial_states(self, t, y, mode) -> np.ndarray:
-        """The generic continuous controllers' initial states, concatenated."""
+        """The generic continuous controllers' initial states, concatenated (checked: shape
+        (len(state_names),), real, finite)."""
         held = self.inputs_at(t)
         m = self.measure(t, y, mode, held)
-        parts = [np.asarray(c.initial_state(m), dtype=float).reshape(-1) for c in self.generic]
-        for c, p, n in zip(self.generic, parts, self.sizes, strict=True):
-            if p.shape != (n,):
-                raise ValueError(
-                    f"controller {c.name!r}: initial_state has {p.size} entries, not {n}"
-                )
+        parts = [
+            _state_vector(p, _call(p, "initial_state", t, m), n, "initial_state", t)
+            for p, n in zip(self.generic_plugs, self.sizes, strict=True)
+        ]
         return np.concatenate(parts) if parts else np.zeros(0)
 
     def reset(self) -> None:
-        for c in self.sampled:
-            c.reset()
+        """Reset every sampled controller (its ``reset()``, once at the start of a run)."""
+        for p in self.sampled_plugs:
+            _call(p, "reset", 0.0)

@@ -21,11 +21,12 @@ add rotational rates of its own with ``gust_rates_R(t, p_T)``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from boomdyn.sim.protocols import WindSource
+from boomdyn.sim.protocols import PluginError, WindSource, describe
 
 
 @dataclass(frozen=True)
@@ -77,8 +78,71 @@ def _compiled_terms(sources):
     return terms.get("turbulence"), terms.get("wake")
 
 
+def _own_adder(source) -> bool:
+    """``source`` is one of boomdyn's own in-place sources: its ``add_wind_T`` is defined by a
+    class of boomdyn, and no class above it (a user's subclass) nor the instance redefines
+    ``wind_T`` or ``add_wind_T``. Only those take the unchecked in-place path."""
+    if "add_wind_T" in getattr(source, "__dict__", {}) or "wind_T" in getattr(
+        source, "__dict__", {}
+    ):
+        return False
+    for cls in type(source).__mro__:
+        if "add_wind_T" in cls.__dict__:
+            return cls.__module__.startswith("boomdyn.")
+        if "wind_T" in cls.__dict__:
+            return False
+    return False
+
+
+def _wind_values(who: str, what: str, raw, shape, t: float) -> np.ndarray:
+    """A user's source's returned wind (or gust rates) as a float array of ``shape``, checked:
+    real numbers (a complex, bool, string or object result is refused, never truncated), the
+    shape, finite; else PluginError naming the source and the time."""
+    w = raw
+    if type(w) is not np.ndarray or w.dtype != np.float64:
+        try:
+            w = np.asarray(raw)
+        except Exception:  # an object numpy cannot take at all
+            w = np.asarray(None)
+        if w.dtype.kind not in "fiu":
+            kind = f"{w.dtype} values" if w.dtype.kind in "cbUS" else type(raw).__name__
+            unit = "rad/s" if what == "gust_rates_R" else "m/s"
+            raise PluginError(
+                f"{who}: {what} returned {kind} at t = {t:.9g} s, expected real numbers of "
+                f"shape {shape} [{unit}]"
+            )
+        w = w.astype(float)
+    if w.shape != shape:
+        if shape == (3,) and w.size == 3:
+            w = w.reshape(3)
+        else:
+            raise PluginError(
+                f"{who}: {what} returned shape {w.shape} at t = {t:.9g} s, expected {shape}"
+            )
+    if not np.isfinite(w).all():
+        raise PluginError(
+            f"{who}: {what} returned non-finite values at t = {t:.9g} s (a wind must be finite)"
+        )
+    return w
+
+
+def _call(source, who: str, what: str, t: float, p: np.ndarray):
+    """``source.<what>(t, p)``, an exception inside it a PluginError naming the source."""
+    try:
+        return getattr(source, what)(t, p)
+    except PluginError:
+        raise
+    except Exception as exc:
+        raise PluginError(
+            f"{who}: {what}() raised {type(exc).__name__}: {exc} at t = {t:.9g} s"
+        ) from exc
+
+
 class WindField:
     """Sum of wind sources, sampled where the boom and the receiver need it.
+
+    boomdyn's own sources add in place without checks (the hot path); any other source is
+    given its own copy of the points, and what it returns is checked (:func:`_wind_values`).
 
     Parameters
     ----------
@@ -89,14 +153,23 @@ class WindField:
     def __init__(self, sources, stations: ReceiverStations):
         self.sources = tuple(sources)
         for s in self.sources:
+            who = describe(s, "wind source")
+            if isinstance(s, type):
+                raise PluginError(f"{who} is a class, not an instance: pass {s.__name__}(...)")
             if not callable(getattr(s, "wind_T", None)):
-                raise TypeError(f"wind source {s!r} has no wind_T(t, p_T) method")
+                raise PluginError(f"{who}: missing wind_T(t, p_T) (see boomdyn.sim.protocols)")
+            if hasattr(s, "gust_rates_R") and not callable(s.gust_rates_R):
+                raise PluginError(f"{who}: gust_rates_R is not a method (t, p_T) -> (3,)")
+        self.names = tuple(describe(s, "wind source") for s in self.sources)
         self.stations = stations
         self.r_R = stations.points_R()
         self.rate_sources = tuple(s for s in self.sources if hasattr(s, "gust_rates_R"))
-        adders = [getattr(s, "add_wind_T", None) for s in self.sources]
-        #: every source adds in place (optional ``add_wind_T(t, p_T, out)``): one buffer, no checks
-        self._adders = tuple(adders) if all(callable(a) for a in adders) else None
+        self._rate_names = tuple(describe(s, "wind source") for s in self.rate_sources)
+        self._own = tuple(_own_adder(s) for s in self.sources)
+        #: every source is boomdyn's own and adds in place (``add_wind_T(t, p_T, out)``): one
+        #: buffer, no checks
+        own = all(self._own)
+        self._adders = tuple(s.add_wind_T for s in self.sources) if own else None
         self.compiled = _compiled_terms(self.sources)
 
     def wind_T(self, t: float, p_T: np.ndarray) -> np.ndarray:
@@ -106,31 +179,40 @@ class WindField:
             for add in self._adders:
                 add(t, p_T, total)
             return total
-        for s in self.sources:
-            w = np.asarray(s.wind_T(t, p_T), dtype=float)
-            if w.shape != p_T.shape:
-                raise ValueError(
-                    f"wind source {type(s).__name__}.wind_T returned shape {w.shape}, "
-                    f"expected {p_T.shape}"
-                )
-            total += w
+        shape = p_T.shape
+        for s, who, own in zip(self.sources, self.names, self._own, strict=True):
+            if own:  # boomdyn's own: returns a float array of the shape, does not write p_T
+                total += s.wind_T(t, p_T)
+                continue
+            raw = _call(s, who, "wind_T", t, np.array(p_T, dtype=float))  # its own copy
+            total += _wind_values(who, "wind_T", raw, shape, t)
         return total
 
     def gust_rates_R(self, t: float, p_TR_T: np.ndarray) -> np.ndarray:
         """Rotational gust rates the sources model themselves, S_R [rad/s] (zeros if none)."""
         out = np.zeros(3)
-        for s in self.rate_sources:
-            out += np.asarray(s.gust_rates_R(t, p_TR_T.reshape(1, 3)), dtype=float).reshape(3)
+        for s, who in zip(self.rate_sources, self._rate_names, strict=True):
+            p = np.array(p_TR_T, dtype=float).reshape(1, 3)  # its own copy
+            out += _wind_values(who, "gust_rates_R", _call(s, who, "gust_rates_R", t, p), (3,), t)
         return out
 
 
 def wind_field(wind, stations: ReceiverStations) -> WindField | None:
-    """A WindField from a source, a sequence of sources, or None / empty (still air: None)."""
+    """A WindField from a source, a sequence of sources, or None / empty (still air: None);
+    PluginError if ``wind`` is neither."""
     if wind is None:
         return None
     if isinstance(wind, WindField):
         return wind
-    sources = [wind] if isinstance(wind, WindSource) or hasattr(wind, "wind_T") else list(wind)
+    if isinstance(wind, WindSource) or hasattr(wind, "wind_T"):
+        sources = [wind]
+    elif isinstance(wind, str | bytes | Mapping) or not hasattr(wind, "__iter__"):
+        raise PluginError(
+            "wind must be a wind source (wind_T(t, p_T)) or a sequence of them, got "
+            f"{type(wind).__name__}"
+        )
+    else:
+        sources = list(wind)
     return WindField(sources, stations) if sources else None
 
 

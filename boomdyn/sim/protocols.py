@@ -1,4 +1,4 @@
-"""The plug-in protocols of the simulator: controllers and wind sources (``/work/contract.md``).
+"""The plug-in protocols of the simulator: controllers and wind sources.
 
 A controller or a wind source is any object with the attributes and methods below (structural
 typing, :class:`typing.Protocol`); nothing needs to inherit from these classes. The simulator
@@ -13,11 +13,27 @@ typing, :class:`typing.Protocol`); nothing needs to inherit from these classes. 
 
 Control channels are absolute values (trim included), SI and radians: :data:`CHANNELS`. The
 simulator applies each channel's position and rate limits (:class:`ChannelLimits`).
+
+How the simulator holds a plug-in to its protocol:
+
+- **when the run is built**, every plug-in is checked once: the members its protocol needs
+  (a missing ``reset``, a non-callable ``update``), its ``commands`` and its sample time (any real,
+  finite number in the bounds, numpy scalars included, converted to float; never a bool). A
+  breach raises :class:`PluginError` (a ``ValueError`` and a ``TypeError``) in one line naming
+  the plug-in (its ``name`` and class) and the member;
+- **while it runs**, what a plug-in returns is checked (cheaply, on its values only): a
+  controller's commands must be real finite numbers on the channels it declared (a NaN or an
+  infinity is never clipped to a limit), a wind source's wind a real, finite ``(n, 3)`` array.
+  A breach, or an exception raised inside the plug-in, ends the run as ``failed`` with a reason
+  naming the plug-in, the channel or member and the time; the samples up to it are kept;
+- each wind source is given its own copy of the sample points: one that changes them cannot
+  change what the next source, or the aerodynamics, see.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -177,6 +193,43 @@ class ChannelLimits:
         return self.limits[CHANNELS.index(channel)]
 
 
+class PluginError(TypeError, ValueError):
+    """A controller or a wind source broke its protocol: the message is one line naming the
+    plug-in (:func:`describe`), what it did and, at run time, when.
+
+    Raised by :func:`boomdyn.sim.simulate.simulate` when the run is built (a missing member, a
+    bad sample time); at run time it ends the run as ``failed`` with this message as the reason.
+    """
+
+
+def describe(plugin, kind: str = "controller") -> str:
+    """``kind 'name' (Class)`` of a plug-in, for messages (the class alone when it has no name
+    or the name is the class's)."""
+    cls = plugin.__name__ if isinstance(plugin, type) else type(plugin).__name__
+    name = getattr(plugin, "name", None)
+    if isinstance(name, str) and name and name != cls:
+        return f"{kind} {name!r} ({cls})"
+    return f"{kind} {cls}"
+
+
+def real_number(value) -> float | None:
+    """``float(value)`` for a real number (int, float, numpy integer or floating scalar, or a
+    0-d array of one), else None: bools, complex numbers, strings, None, arrays of more than one
+    value are not numbers here. The result may be non-finite (the caller decides)."""
+    if isinstance(value, float):  # float and numpy float64: the fast path
+        return float(value)
+    if isinstance(value, bool | np.bool_):
+        return None
+    if isinstance(value, numbers.Real):
+        try:
+            return float(value)
+        except (TypeError, ValueError, OverflowError):
+            return None
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "fiu":
+        return float(value)
+    return None
+
+
 def is_sampled(c) -> bool:
     """Whether ``c`` is a sampled-data controller (has a sample time and ``update``)."""
     return hasattr(c, "sample_time_s") and callable(getattr(c, "update", None))
@@ -194,8 +247,11 @@ __all__ = [
     "ChannelLimits",
     "ContinuousController",
     "Measurement",
+    "PluginError",
     "SampledController",
     "WindSource",
+    "describe",
     "is_continuous",
     "is_sampled",
+    "real_number",
 ]

@@ -25,12 +25,13 @@ falls below ``min_step_rel`` of the horizon.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from boomdyn.base.jit import njit
-from boomdyn.base.params import Envelope
+from boomdyn.base.params import Envelope, check_instance
 from boomdyn.dynamics.kinematics import I_L
 from boomdyn.numerics.integrators import Dop853, Rk45, all_finite
 from boomdyn.numerics.roots import EPS, brent
@@ -48,9 +49,42 @@ from boomdyn.sim.hybrid import (
     switching_function,
 )
 from boomdyn.sim.plant import Inputs, Plant
+from boomdyn.sim.protocols import CHANNELS, ChannelLimit, ChannelLimits, PluginError, real_number
 from boomdyn.sim.result import Event, Samples, SimResult, assemble
 
-__all__ = ["EB_MODES", "GUARD_NAMES", "Event", "SimOptions", "SimResult", "simulate"]
+__all__ = [
+    "EB_MODES",
+    "GUARD_NAMES",
+    "Event",
+    "SimOptions",
+    "SimResult",
+    "UNTRIMMED",
+    "UntrimmedRunWarning",
+    "simulate",
+]
+
+
+class UntrimmedRunWarning(UserWarning):
+    """:func:`simulate` of a plant with aerodynamics was given no ``inputs=``: it runs from
+    zero controls and zero thrust (untrimmed), and, without ``envelope=``, never disconnects.
+
+    Say so to run it on purpose: ``inputs=UNTRIMMED`` (or ``inputs=None``, or
+    ``inputs=Inputs()``), and ``envelope=None`` for no disconnect envelope; otherwise pass the
+    trim's inputs (``boomdyn.trim(system).inputs``) and ``system.config.envelope``.
+    """
+
+
+class _Untrimmed:
+    """The explicit choice of an untrimmed run (:data:`UNTRIMMED`)."""
+
+    def __repr__(self):
+        return "UNTRIMMED"
+
+
+#: ``simulate(..., inputs=UNTRIMMED)``: run from zero controls and thrust on purpose (no warning)
+UNTRIMMED = _Untrimmed()
+#: the default of ``inputs=`` and ``envelope=``: not given (a warning if neither is chosen)
+_NOT_GIVEN = object()
 
 #: bounds of a run's size: horizon [s] and output samples
 MAX_HORIZON = 1e6
@@ -139,13 +173,55 @@ def _check_arguments(plant, y0, t_final, options) -> tuple[np.ndarray, float]:
     return y, t_final
 
 
+def _check_inputs(inputs) -> None:
+    """``inputs`` is an Inputs of finite channel values and ``alpha_ref``."""
+    if not isinstance(inputs, Inputs):
+        raise ValueError(f"inputs must be Inputs (e.g. trim(system).inputs), got {inputs!r:.80}")
+    if not np.all(np.isfinite(inputs.u)):
+        names = (*CHANNELS, "alpha_ref")
+        bad = [n for n, v in zip(names, inputs.u.tolist(), strict=True) if not math.isfinite(v)]
+        raise ValueError(f"inputs must be finite: {', '.join(bad)} is not")
+
+
+def _check_envelope(envelope) -> None:
+    """``envelope`` is an Envelope of real finite values in their ranges (ValueError naming the
+    field): the same checks as a parameter file's ``[envelope]``."""
+    if not isinstance(envelope, Envelope):
+        raise ValueError(f"envelope must be an Envelope or None, got {type(envelope).__name__}")
+    for f in fields(envelope):
+        v = getattr(envelope, f.name)
+        if real_number(v) is None:
+            raise ValueError(f"envelope.{f.name} must be a real number, got {v!r}")
+    check_instance(envelope, "envelope", "envelope")
+    if not (envelope.l_min < envelope.l_max and envelope.theta_min < envelope.theta_max):
+        raise ValueError("envelope: l_min < l_max and theta_min < theta_max needed")
+
+
+def _check_limits(limits) -> None:
+    """``limits`` is ChannelLimits of one ChannelLimit per channel, lo <= hi (not NaN), a rate
+    limit > 0 (inf: none), no bools (ValueError naming the channel)."""
+    if not isinstance(limits, ChannelLimits):
+        raise ValueError(f"limits must be ChannelLimits, got {type(limits).__name__}")
+    lims = limits.limits
+    if not isinstance(lims, tuple | list) or len(lims) != len(CHANNELS):
+        raise ValueError(f"limits must hold one ChannelLimit per channel ({len(CHANNELS)})")
+    for ch, lim in zip(CHANNELS, lims, strict=True):
+        if not isinstance(lim, ChannelLimit):
+            raise ValueError(f"limits[{ch!r}] must be a ChannelLimit, got {type(lim).__name__}")
+        lo, hi, rate = (real_number(x) for x in (lim.lo, lim.hi, lim.rate))
+        if lo is None or hi is None or rate is None:
+            raise ValueError(f"limits[{ch!r}]: lo, hi and rate must be real numbers, got {lim}")
+        if not (lo <= hi) or math.isnan(rate) or not rate > 0.0:
+            raise ValueError(f"limits[{ch!r}]: needs lo <= hi and rate > 0, got {lim}")
+
+
 def simulate(
     plant,
     y0,
     t_final: float,
     *,
-    inputs: Inputs | None = None,
-    envelope: Envelope | None = None,
+    inputs: Inputs | None = _NOT_GIVEN,
+    envelope: Envelope | None = _NOT_GIVEN,
     options: SimOptions | None = None,
     controllers=None,
     wind=None,
@@ -160,8 +236,13 @@ def simulate(
     y0 : (12,) initial coordinates and rates [rad, m, rad/s, m/s]
     t_final : horizon [s], in (0, 1e6]
     inputs : initial channel values (the trim: receiver controls, boom surface deflections) and
-        the augmentation's ``alpha_ref``
-    envelope : disconnect limits (None: no envelope)
+        the augmentation's ``alpha_ref``, e.g. ``boomdyn.trim(system).inputs``. ``UNTRIMMED``
+        (or ``None``): zero controls and thrust, on purpose. Not given, for a plant with
+        aerodynamics: the same, with an :class:`UntrimmedRunWarning` (a receiver at zero thrust
+        and zero surfaces is far from any trim: loads of many kN)
+    envelope : disconnect limits, e.g. ``system.config.envelope``; None: no envelope (the run
+        never disconnects); not given: none either (said in the warning above when the inputs
+        are not given either)
     options : :class:`SimOptions`
     controllers : sequence of controllers (:mod:`boomdyn.sim.protocols`), run in this order;
         None: the configured receiver augmentation (if ``[augmentation] enabled``); ``[]``: none
@@ -173,12 +254,29 @@ def simulate(
     Returns
     -------
     SimResult; ``status`` is "completed", "disconnect" or "failed" (samples up to the failure
-    are kept).
+    are kept). ``extra["untrimmed"]`` and ``extra["no_envelope"]`` are True for a run without
+    trim inputs or without a disconnect envelope.
+
+    Raises
+    ------
+    ValueError
+        for a bad argument, and :class:`~boomdyn.sim.protocols.PluginError` (a ValueError) for
+        a controller or wind source that breaks its protocol, both before the run starts. A
+        plug-in that fails while the run goes (a non-finite command or wind, a wrong type
+        returned, an exception inside it) ends the run as "failed", the reason naming it.
+
+    Warns
+    -----
+    UntrimmedRunWarning
+        when ``inputs=`` is not given for a plant with aerodynamics.
     """
     plant = getattr(plant, "plant", plant)  # a System
-    options = options or SimOptions()
+    options = SimOptions() if options is None else options
     y, t_final = _check_arguments(plant, y0, t_final, options)
-    run = _Run(plant, y, t_final, inputs or Inputs(), envelope, options, controllers, wind, limits)
+    inputs, envelope, untrimmed = _choices(plant, inputs, envelope)
+    if limits is not None:
+        _check_limits(limits)
+    run = _Run(plant, y, t_final, inputs, envelope, options, controllers, wind, limits)
     run.progress = progress
     try:
         run.start()
@@ -187,9 +285,45 @@ def simulate(
             run.integrate_segment()
     except _Failure as exc:
         run.fail(str(exc))
+    except PluginError as exc:  # a controller or a wind source: the message names it
+        run.fail(str(exc))
     except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:  # incl. OverflowError
         run.fail(f"numerical failure at t = {run.t:.9g} s: {exc}")
-    return run.result()
+    res = run.result()
+    res.extra["untrimmed"] = untrimmed
+    res.extra["no_envelope"] = envelope is None
+    return res
+
+
+def _choices(plant, inputs, envelope):
+    """(inputs, envelope, untrimmed) of a run from the arguments: the explicit choices checked,
+    the defaults filled in, an :class:`UntrimmedRunWarning` when the inputs were not given for a
+    plant with aerodynamics."""
+    not_given = inputs is _NOT_GIVEN
+    if not_given or inputs is None or inputs is UNTRIMMED:
+        if not_given and plant.aero is not None:
+            also = (
+                " and no disconnect envelope (envelope=): it never disconnects"
+                if envelope is _NOT_GIVEN
+                else ""
+            )
+            warnings.warn(
+                "simulate(): no trim inputs (inputs=) were given: the run starts from zero "
+                f"controls and zero thrust (untrimmed){also}. Pass inputs=trim(system).inputs "
+                "and envelope=system.config.envelope, or inputs=boomdyn.sim.simulate.UNTRIMMED "
+                "(and envelope=None) to run it so on purpose",
+                UntrimmedRunWarning,
+                stacklevel=3,
+            )
+        inputs, untrimmed = Inputs(), True
+    else:
+        _check_inputs(inputs)
+        untrimmed = False
+    if envelope is _NOT_GIVEN:
+        envelope = None
+    elif envelope is not None:
+        _check_envelope(envelope)
+    return inputs, envelope, untrimmed
 
 
 def _p_ref_T(plant, y) -> np.ndarray:
@@ -221,7 +355,7 @@ class _Run:
         if field is not None and aero is None:
             raise ValueError("wind: the plant has no aerodynamics to feel it")
         self.controls = ControlSystem(
-            list(controllers), inputs, limits, plant, Measurer(plant, _p_ref_T(plant, y)), field
+            controllers, inputs, limits, plant, Measurer(plant, _p_ref_T(plant, y)), field
         )
         self.guards = Guards(envelope)
         self.g_switch = switching_function(opt.eb_mode, self.F0)
@@ -635,11 +769,15 @@ class _Run:
 
     def result(self) -> SimResult:
         c = self.controls
-        states = [(x.name, n) for x, n in zip(c.generic, c.sizes, strict=True) if n]
+        states = [(k, n) for k, n in zip(c.state_keys, c.sizes, strict=True) if n]
         nfev = self.plant.calls - self.nfev0
         if not hasattr(self, "samples"):  # failed before the first sample
-            self.samples = Samples(1, len(self.y))
+            y = self.y
+            if len(y) == 12 and c.n_states:  # the controllers' initial states failed: unknown
+                y = np.r_[y, np.full(c.n_states, np.nan)]
+            self.samples = Samples(1, len(y))
             self.mode = getattr(self, "mode", ("static", 0.0))
-            self.add_sample(0.0, self.y)
+            # the held inputs only: no plug-in is called again after it failed
+            self.samples.add(0.0, y, self.mode, c.inputs_at(0.0))
         args = (self.samples, c.held, self.events, self.status, self.message, nfev, states)
         return assemble(self.plant, *args)
