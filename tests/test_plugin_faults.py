@@ -490,3 +490,119 @@ def test_bool_in_an_envelope_or_limits_is_refused(system, tr):
     bad = ChannelLimits((ChannelLimit(lims[0].lo, lims[0].hi, True), *lims[1:]))
     with pytest.raises(ValueError, match="boom_elevator"):
         simulate(system, tr.y0, 0.05, inputs=tr.inputs, limits=bad)
+
+
+# ---------------------------------------------------------------- model inputs (defect 11)
+def _urdf_with(tmp_path, link, mass, name="m.urdf"):
+    """The packaged URDF with ``link``'s mass replaced (written to ``tmp_path/name``)."""
+    from importlib import resources
+
+    text = resources.files("boomdyn.data").joinpath("boom_receiver.urdf").read_text()
+    i = text.index(f'<link name="{link}">')
+    j = text.index('<mass value="', i)
+    k = text.index('"', j + len('<mass value="'))
+    path = tmp_path / name
+    path.write_text(text[:j] + f'<mass value="{mass}"' + text[k + 1 :])
+    return path
+
+
+def _float_fields():
+    from dataclasses import fields
+
+    from boomdyn.base import params
+
+    def leaves(cls, path=()):
+        for f in fields(cls):
+            md = f.metadata
+            if "table" in md:
+                sub = params._TYPES[f.type] if isinstance(f.type, str) else f.type
+                yield from leaves(sub, path + (md["table"],))
+            elif md.get("kind") is not bool:
+                yield path + (md["key"],), md
+
+    return list(leaves(params.Config))
+
+
+def _refused(path, value):
+    from boomdyn.base.errors import ConfigError
+    from boomdyn.base.params import config_from_dict, overlay, read_toml, reference_config_path
+
+    top = node = {}
+    for k in path[:-1]:
+        node = node.setdefault(k, {})
+    node[path[-1]] = value
+    ref = read_toml(reference_config_path())
+    with pytest.raises(ConfigError) as ei:
+        config_from_dict(overlay(ref, top), "c.toml")
+    return str(ei.value)
+
+
+@pytest.mark.parametrize("path, md", _float_fields(), ids=lambda x: ".".join(x) if x else "")
+def test_a_value_out_of_range_is_refused_with_the_reason_of_the_bound_it_crosses(path, md):
+    """Below a lower bound, the reason is the lower bound's (never the upper one's alone, as
+    "no boom telescopes 20 m" for a negative l_min was); above, the upper bound's."""
+    scale = md.get("scale", 1.0)
+    lo, hi = md["lo"] / scale, md["hi"] / scale
+    is_int = md.get("kind") is int
+    below = _refused(path, int(lo) - 1 if is_int else lo - 1.0)
+    above = _refused(path, int(hi) + 1 if is_int else hi + 1.0)
+    assert ">" in below and "<" in above, (below, above)
+    if md.get("hi_doc"):
+        assert md["hi_doc"] not in below, below
+    if md.get("lo_doc"):
+        assert md["lo_doc"] in below and md["lo_doc"] not in above, (below, above)
+    elif md["lo"] == 0.0:
+        assert "negative" in below or "positive" in below, below
+    assert (md.get("hi_doc") or md["doc"]) in above, above
+
+
+@pytest.mark.parametrize(
+    "link, mass, words, not_words",
+    [
+        ("receiver", 0.5, ("link[receiver].mass", "less than 1 kg"), ("1000 t", "rounding")),
+        ("extension_boom", 1e-3, ("link[extension_boom].mass", "less than 1 kg"), ("1000 t",)),
+        ("pivot_roll", 1e-15, ("link[pivot_roll].mass", "rounding"), ("1000 t",)),
+        ("receiver", 2e6, ("link[receiver].mass", "1000 t"), ("rounding", "less than")),
+        ("pivot_roll", 2e6, ("link[pivot_roll].mass", "1000 t"), ("rounding",)),
+    ],
+)
+def test_urdf_mass_out_of_bounds_gives_the_bound_it_crosses(tmp_path, link, mass, words, not_words):
+    from boomdyn.base.errors import ConfigError
+
+    path = _urdf_with(tmp_path, link, mass)
+    with pytest.raises(ConfigError) as ei:
+        System.build(urdf=path)
+    msg = str(ei.value)
+    assert msg.startswith(str(path)), msg
+    for w in words:
+        assert w in msg, (w, msg)
+    for w in not_words:
+        assert w not in msg, (w, msg)
+
+
+@pytest.mark.parametrize("tonnes", [1000.0, 700.0, 300.0])
+def test_a_receiver_too_heavy_for_its_wing_is_blamed_on_the_urdf(tmp_path, tonnes):
+    """A 1000 t receiver was reported against the parameter file ("flight: cannot fly level"):
+    the error names the URDF, which holds the mass."""
+    from boomdyn.base.errors import ConfigError
+
+    path = _urdf_with(tmp_path, "receiver", tonnes * 1000.0)
+    with pytest.raises(ConfigError) as ei:
+        System.build(None, urdf=path)
+    assert ei.value.source == str(path) and ei.value.key == "link[receiver].mass", str(ei.value)
+    assert "wing loading" in ei.value.reason
+
+
+def test_a_wing_too_small_for_the_receiver_is_blamed_on_the_parameter_file(tmp_path):
+    from boomdyn.base.errors import ConfigError
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[receiver_aero]\nS_m2 = 0.5\n")
+    with pytest.raises(ConfigError) as ei:
+        System.build(cfg)
+    assert ei.value.source == str(cfg) and ei.value.key == "receiver_aero.S_m2", str(ei.value)
+    slow = tmp_path / "slow.toml"
+    slow.write_text("[flight]\nmach = 0.15\naltitude_m = 15000\n")
+    with pytest.raises(ConfigError) as ei:
+        System.build(slow)
+    assert ei.value.source == str(slow) and ei.value.key == "flight", str(ei.value)

@@ -31,13 +31,28 @@ def _f(
     lo_open: bool = False,
     hi_open: bool = False,
     doc: str = "",
+    lo_doc: str = "",
+    hi_doc: str = "",
 ) -> Any:
     """Declare a float field read from TOML key ``key`` (value * scale) with its physical range
-    [lo, hi] (in SI, open ends if ``lo_open``/``hi_open``); ``doc`` is the reason for the range,
-    said when a value is out of it and listed in the class docstring (:func:`_ranged`)."""
+    [lo, hi] (in SI, open ends if ``lo_open``/``hi_open``).
+
+    ``doc`` is the reason for the range, listed in the class docstring (:func:`_ranged`).
+    A value out of the range is refused with the reason of the bound it crosses: ``lo_doc``
+    below, ``hi_doc`` above; without them ``doc`` (and, below a lower bound of 0, that the
+    quantity cannot be negative or must be positive: :func:`_lower_reason`)."""
     return field(
         metadata=dict(
-            key=key, unit=unit, scale=scale, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open, doc=doc
+            key=key,
+            unit=unit,
+            scale=scale,
+            lo=lo,
+            hi=hi,
+            lo_open=lo_open,
+            hi_open=hi_open,
+            doc=doc,
+            lo_doc=lo_doc,
+            hi_doc=hi_doc,
         )
     )
 
@@ -85,6 +100,8 @@ class FlightCondition:
         lo=0.0,
         hi=20000.0,
         doc="the atmosphere model's troposphere and tropopause; refuelling tracks lie below 12 km",
+        lo_doc="the atmosphere model starts at sea level",
+        hi_doc="the atmosphere model ends at the tropopause; refuelling tracks lie below 12 km",
     )  #: pivot altitude [m]
     mach: float = _f(
         "mach",
@@ -94,6 +111,8 @@ class FlightCondition:
         lo_open=True,
         doc="below Mach 0.1 no receiver flies (the trim's lift coefficient diverges); above "
         "0.95 the incompressible aerodynamics do not hold",
+        lo_doc="below Mach 0.1 no receiver flies (the trim's lift coefficient diverges)",
+        hi_doc="above Mach 0.95 the incompressible aerodynamics do not hold",
     )  #: flight Mach number [-]
 
 
@@ -103,7 +122,15 @@ class ReceiverPosition:
     """Receiver centre of mass relative to the pivot, in S_T [m] (paper: 15 m behind, 8 m below).
     The boom's reach is checked separately (:func:`boomdyn.sim.system.check_reachable`)."""
 
-    x: float = _f("x_m", "m", lo=-60.0, hi=0.0, doc="behind the pivot, within any boom's reach")
+    x: float = _f(
+        "x_m",
+        "m",
+        lo=-60.0,
+        hi=0.0,
+        doc="behind the pivot, within any boom's reach",
+        lo_doc="within any boom's reach",
+        hi_doc="the receiver flies behind the pivot",
+    )
     y: float = _f("y_m", "m", lo=-30.0, hi=30.0, doc="within any boom's lateral reach")
     z: float = _f("z_m", "m", lo=-30.0, hi=40.0, doc="within any boom's vertical reach")
 
@@ -247,6 +274,8 @@ class BoomAero:
             lo=2,
             hi=64,
             doc=("Gauss-Legendre points per segment: converged at 8; more only costs time"),
+            lo_doc="a segment's strip loads need at least 2 Gauss-Legendre points",
+            hi_doc="converged at 8; more only costs time",
         )
     )
     """Gauss-Legendre points per boom segment (fixed boom, exposed extension boom) [-]"""
@@ -290,6 +319,8 @@ class ReceiverAero:
         hi=0.0,
         hi_open=True,
         doc="positive elevator, trailing edge down, pitches the nose down; " + _WHY_CONTROL,
+        lo_doc=_WHY_CONTROL,
+        hi_doc="positive elevator, trailing edge down, pitches the nose down",
     )
     CYb: float = _f("CYb", "1/rad", lo=-5.0, hi=5.0, doc=_WHY_STATIC)
     CYp: float = _f("CYp", lo=-100.0, hi=100.0, doc=_WHY_RATE)
@@ -325,11 +356,15 @@ class ReceiverAero:
     )  #: [N]
 
 
-_WHY_GAIN = (
-    "a negative gain destabilizes (a positive surface opposes the motion, conventions.md); "
+_WHY_GAIN_LO = (
+    "a negative gain destabilizes (a positive surface opposes the motion, conventions.md)"
+)
+_WHY_GAIN_HI = (
     "beyond the bound the surface saturates for any disturbance and the closed loop gets "
     "stiffer than the run time allows"
 )
+_WHY_GAIN = f"{_WHY_GAIN_LO}; {_WHY_GAIN_HI}"
+_GAIN = dict(lo=0.0, doc=_WHY_GAIN, lo_doc=_WHY_GAIN_LO, hi_doc=_WHY_GAIN_HI)
 
 
 @_ranged
@@ -338,11 +373,11 @@ class Augmentation:
     """Receiver stability augmentation (E): de += k_alpha*(alpha-alpha_trim) + k_q*q, etc."""
 
     enabled: bool = field(metadata=dict(key="enabled", kind=bool))
-    k_alpha: float = _f("k_alpha", "rad/rad", lo=0.0, hi=10.0, doc=_WHY_GAIN)
+    k_alpha: float = _f("k_alpha", "rad/rad", hi=10.0, **_GAIN)
     """elevator per angle of attack [-]"""
-    k_q: float = _f("k_q_s", "s", lo=0.0, hi=5.0, doc=_WHY_GAIN)  #: elevator per pitch rate [s]
-    k_p: float = _f("k_p_s", "s", lo=0.0, hi=5.0, doc=_WHY_GAIN)  #: aileron per roll rate [s]
-    k_r: float = _f("k_r_s", "s", lo=0.0, hi=5.0, doc=_WHY_GAIN)  #: rudder per yaw rate [s]
+    k_q: float = _f("k_q_s", "s", hi=5.0, **_GAIN)  #: elevator per pitch rate [s]
+    k_p: float = _f("k_p_s", "s", hi=5.0, **_GAIN)  #: aileron per roll rate [s]
+    k_r: float = _f("k_r_s", "s", hi=5.0, **_GAIN)  #: rudder per yaw rate [s]
 
 
 @_ranged
@@ -424,6 +459,7 @@ class Pilot:
         lo=0.05,
         hi=5.0,
         doc="outer position loops close below the attitude loops",
+        lo_doc="a position loop slower than 0.05 rad/s (a 2 min period) holds no position",
     )
     """crossover of the position (boom angle, extension) loops [rad/s]"""
     pade_order: int = field(
@@ -433,6 +469,7 @@ class Pilot:
             lo=1,
             hi=8,
             doc="higher Pade orders add states, no accuracy, below 6 rad/s",
+            lo_doc="order 1 is the lowest Pade approximation that delays",
         )
     )
     """order of the Pade approximation of the delay [-]"""
@@ -455,7 +492,7 @@ class Config:
     def with_friction(self, F0: float, Fk: float) -> Config:
         """Copy with other telescope friction values [N], [N s/m] (validated)."""
         fr = Friction(F0=float(F0), Fk=float(Fk))
-        _check_instance(fr, "<friction>", "friction")
+        check_instance(fr, "<friction>", "friction")
         return replace(self, friction=fr)
 
 
@@ -498,23 +535,41 @@ def _u(unit: str) -> str:
     return f" {unit}" if unit and unit != "-" else ""
 
 
+def _lower_reason(md) -> str:
+    """Why a value below the field's lower bound is refused: ``lo_doc``; else, for a lower
+    bound of 0, that the quantity cannot be negative (or, an open end, must be positive); else
+    ``doc``. Never the upper bound's reason alone."""
+    if md.get("lo_doc"):
+        return md["lo_doc"]
+    if md.get("lo") == 0.0:
+        if md.get("lo_open"):
+            return "a physical quantity that must be positive: zero or less has no meaning here"
+        return "a physical quantity that cannot be negative"
+    return md.get("doc", "")
+
+
 def _check_range(md, v, shown, source, path):
     lo, hi, scale = md.get("lo"), md.get("hi"), md.get("scale", 1.0)
     unit = md.get("unit") or ""
-    why = f" ({md['doc']})" if md.get("doc") else ""
     if lo is not None and (v < lo or (md.get("lo_open") and v <= lo)):
         op = ">" if md.get("lo_open") else ">="
+        why = _lower_reason(md)
+        why = f" ({why})" if why else ""
         raise ConfigError(
             source, path, f"must be {op} {lo / scale:g}{_u(unit)}, got {shown!r}" + why
         )
     if hi is not None and (v > hi or (md.get("hi_open") and v >= hi)):
         op = "<" if md.get("hi_open") else "<="
+        why = md.get("hi_doc") or md.get("doc", "")
+        why = f" ({why})" if why else ""
         raise ConfigError(
             source, path, f"must be {op} {hi / scale:g}{_u(unit)}, got {shown!r}" + why
         )
 
 
-def _check_instance(obj, source, path):
+def check_instance(obj, source, path):
+    """Check the float fields of a parameter dataclass built in code (finite, in range):
+    ConfigError naming ``source`` and ``path.key``."""
     for f in fields(obj):
         md = f.metadata
         if "table" in md or md.get("kind") in (bool, int):

@@ -247,15 +247,19 @@ def _check_inertial(link, source: str) -> None:
             f"must be a positive finite number, got {m_el.get('value')!r}",
         )
     lo = BODY_MIN_MASS if name in BODIES else MIN_MASS
-    if m > MAX_MASS or 0.0 < m < lo:
+    if m > MAX_MASS or 0.0 < m < lo:  # the reason of the bound crossed, not of the other one
+        allowed = ("" if name in BODIES else "0 or ") + f"in [{lo:g}, {MAX_MASS:g}] kg"
+        if m > MAX_MASS:
+            why = "no aircraft weighs 1000 t"
+        elif name in BODIES:
+            why = (
+                "the boom, the extension boom and the receiver are parts of aircraft: none "
+                f"weighs less than {lo:g} kg"
+            )
+        else:
+            why = "a smaller nonzero mass loses its centre of mass to rounding"
         raise ConfigError(
-            source,
-            f"link[{name}].mass",
-            f"must be 0 or in [{lo:g}, {MAX_MASS:g}] kg, got {m_el.get('value')!r} (no aircraft "
-            "weighs 1000 t; a smaller nonzero mass loses its centre of mass to rounding)"
-            if name not in BODIES
-            else f"must be in [{lo:g}, {MAX_MASS:g}] kg, got {m_el.get('value')!r} (no aircraft "
-            "weighs 1000 t)",
+            source, f"link[{name}].mass", f"must be {allowed}, got {m_el.get('value')!r} ({why})"
         )
     if not all(np.isfinite(list(vals.values()))):
         raise ConfigError(source, f"link[{name}].inertia", "all six entries must be finite")

@@ -64,15 +64,70 @@ def reach_problems(q, env) -> list:
 #: largest free-flight angle of attack a flight condition may need [rad]: beyond it the
 #: receiver's linear stability-derivative model (and a real receiver) has stalled
 MAX_ALPHA = 25.0 * DEG
+#: heaviest wing loading of any aircraft [kg/m^2] (a 747-8 at take-off: about 810)
+MAX_WING_LOADING = 1000.0
+#: heaviest aircraft that flew [kg] (An-225 at take-off: 640 t)
+MAX_AIRCRAFT_MASS = 640e3
 
 
-def check_reachable(config: Config, geometry, source: str) -> None:
+def _heavy_receiver(config: Config, geometry, source: str, urdf_source: str, need: str):
+    """The ConfigError for a receiver too heavy for its wing (wing loading beyond any
+    aircraft's), naming the file that holds the offending value: the URDF (the receiver's mass)
+    when the mass is beyond any aircraft's or the wing is the reference one, else the parameter
+    file (``receiver_aero.S_m2``); the other file's value is quoted too. None if the loading is
+    an aircraft's."""
+    m, S = float(geometry.masses[2]), config.receiver_aero.S
+    loading = m / S
+    if loading <= MAX_WING_LOADING:
+        return None
+    try:
+        S_ref = load_config().receiver_aero.S
+    except (ConfigError, OSError):  # the packaged file unreadable: judge by the mass alone
+        S_ref = None
+    fc = config.flight
+    what = (
+        f"{m / 1000:.4g} t on the {S:g} m^2 wing (receiver_aero.S_m2) is a wing loading of "
+        f"{loading:.0f} kg/m^2, beyond any aircraft's (a 747-8: 810); it cannot fly level at "
+        f"Mach {fc.mach:g}, {fc.altitude:g} m ({need})"
+    )
+    if m > MAX_AIRCRAFT_MASS or S == S_ref:
+        return ConfigError(
+            urdf_source,
+            "link[receiver].mass",
+            f"the receiver's {what}"
+            + (
+                f"; no aircraft weighs more than {MAX_AIRCRAFT_MASS / 1000:g} t"
+                if m > MAX_AIRCRAFT_MASS
+                else "; a lighter receiver, or a larger wing"
+            )
+            + f" (wing from {source})",
+        )
+    return ConfigError(
+        source,
+        "receiver_aero.S_m2",
+        f"the receiver's {what}; give it a larger wing, or a lighter receiver in {urdf_source}",
+    )
+
+
+def check_reachable(config: Config, geometry, source: str, urdf_source: str = "the URDF") -> None:
     """Raise a one-line ConfigError if the receiver cannot fly level at the configured flight
     condition within the linear aerodynamics (|alpha| <= 25 deg), or if the boom cannot reach
-    the configured receiver position."""
+    the configured receiver position.
+
+    Parameters
+    ----------
+    config : the configuration (``source``: the parameter file it came from)
+    geometry : the multibody model's Geometry (``urdf_source``: the URDF it came from)
+    source, urdf_source : names for the messages: the error names the file that holds the
+        offending value (a receiver too heavy for any wing: the URDF)
+    """
     q, alpha = nominal_coordinates(config, geometry)
     if not abs(alpha) <= MAX_ALPHA:
         fc = config.flight
+        need = f"alpha {alpha / DEG:.3g} deg, beyond {MAX_ALPHA / DEG:g} deg"
+        heavy = _heavy_receiver(config, geometry, source, urdf_source, need)
+        if heavy is not None:
+            raise heavy
         raise ConfigError(
             source,
             "flight",
@@ -168,7 +223,7 @@ class System:
         if not isinstance(config, Config):  # a file: it must fit the URDF, the receiver reachable
             source = str(config or reference_config_path())
             check_against_model(cfg, model.geometry, source, mb.source)
-            check_reachable(cfg, model.geometry, source)
+            check_reachable(cfg, model.geometry, source, mb.source)
         src = AeroSource(cfg, model.geometry) if aero else None
         return cls(config=cfg, model=model, aero=src, plant=Plant(model, aero=src, backend=backend))
 
