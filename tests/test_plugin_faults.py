@@ -438,9 +438,16 @@ def test_builtin_sources_keep_the_unchecked_in_place_path(system):
 def test_untrimmed_run_without_envelope_warns(system, tr):
     """A newcomer's ``simulate(system, y0, T)``: warned that it is untrimmed and never
     disconnects; the result says so too."""
+    import boomdyn
+
+    assert boomdyn.UntrimmedRunWarning is UntrimmedRunWarning
+    assert issubclass(UntrimmedRunWarning, UserWarning)
     with pytest.warns(UntrimmedRunWarning, match="untrimmed.*never disconnects"):
-        r = simulate(system, tr.y0, 0.05)
+        r = boomdyn.simulate(system, tr.y0, 0.05)
     assert r.extra["untrimmed"] and r.extra["no_envelope"]
+    with pytest.warns(UntrimmedRunWarning, match="untrimmed") as rec:  # the envelope alone
+        simulate(system, tr.y0, 0.05, envelope=system.config.envelope)
+    assert "never disconnects" not in str(rec[0].message)
 
 
 @pytest.mark.parametrize("inputs", [UNTRIMMED, None])

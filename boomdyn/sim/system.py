@@ -85,10 +85,11 @@ def _heavy_receiver(config: Config, geometry, source: str, urdf_source: str, nee
     except (ConfigError, OSError):  # the packaged file unreadable: judge by the mass alone
         S_ref = None
     fc = config.flight
+    load = f"{loading:.0f}" if loading < 1e7 else f"{loading:.3g}"
     what = (
         f"{m / 1000:.4g} t on the {S:g} m^2 wing (receiver_aero.S_m2) is a wing loading of "
-        f"{loading:.0f} kg/m^2, beyond any aircraft's (a 747-8: 810); it cannot fly level at "
-        f"Mach {fc.mach:g}, {fc.altitude:g} m ({need})"
+        f"{load} kg/m^2, beyond any aircraft's (a 747-8: 810); it cannot fly level at the "
+        f"flight condition (Mach {fc.mach:g}, {fc.altitude:g} m: {need})"
     )
     if m > MAX_AIRCRAFT_MASS or S == S_ref:
         return ConfigError(
