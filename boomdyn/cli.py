@@ -182,13 +182,10 @@ def cmd_modes(args) -> int:
 
 
 def _check_output_file(path, flag):
-    from boomdyn.base.args import check_writable_dir
+    from boomdyn.base.args import check_output_file
 
     if path is not None:
-        p = Path(path)
-        if p.is_dir():
-            raise ConfigError("<command line>", flag, f"{p} is a directory")
-        check_writable_dir(p.resolve().parent, flag)
+        check_output_file(path, flag)
 
 
 def _parent_made(path) -> Path:
@@ -216,9 +213,12 @@ def cmd_linearize(args) -> int:
         with atomic_writer(_parent_made(args.mat), binary=True) as fh:
             savemat(fh, lm.arrays())
     if args.bode:
-        from boomdyn.study.runner import save_png
+        from boomdyn.base.args import PLOT_FORMATS
+        from boomdyn.study.plots import save_figure
 
-        save_png(_bode_figure(lm), _parent_made(args.bode))
+        suffix = Path(args.bode).suffix.lower().lstrip(".")
+        fmt = suffix if suffix in PLOT_FORMATS else "png"
+        save_figure(bode_figure(lm), _parent_made(args.bode), fmt)
     if args.json:
         print(json_text(lm.to_dict(), sort_keys=False), end="")
     elif not (args.npz or args.mat or args.bode):
@@ -240,49 +240,91 @@ def _print_linear_model(lm) -> None:
         print("  ", mode.line())
 
 
-def _bode_figure(lm):
-    """Bode magnitude and phase of the nozzle loads fx, fy, fz to the boom elevator and rudder."""
-    import control
+#: frequencies of the Bode plot [rad/s]: below the slowest coupled mode to above the actuators
+BODE_RAD_S = np.logspace(-2, 2, 800)
+#: inputs of the Bode plot (columns) and outputs (one curve each)
+BODE_INPUTS, BODE_OUTPUTS = ("boom_elevator", "boom_rudder"), ("fx_N", "fy_N", "fz_N")
 
-    from boomdyn.study.runner import pyplot
 
-    plt = pyplot()
-    sys_ = lm.to_control()
-    w = np.logspace(-2, 2, 800)
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
-    for j, inp in enumerate(("boom_elevator", "boom_rudder")):
-        for out in ("fx_N", "fy_N", "fz_N"):
-            resp = control.frequency_response(sys_[out, inp], w)
-            mag = np.abs(np.asarray(resp.complex).ravel()) * math.pi / 180.0  # N per deg
-            if mag.max() <= 1e-6:  # decoupled at this trim (symmetric): nothing to draw
+def bode_response(lm, w=BODE_RAD_S) -> dict:
+    """Frequency response of the nozzle loads to the boom surfaces.
+
+    Parameters
+    ----------
+    lm : boomdyn.analysis.linearize.LinearModel
+        The linear model (``boomdyn linearize``).
+    w : numpy.ndarray
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    dict
+        ``(output, input) -> (magnitude [N/deg], phase [deg])``, arrays over ``w``; a pair whose
+        magnitude stays below 1e-6 N/deg (decoupled at a symmetric trim) is left out.
+    """
+    A, B, C, D = lm.A, lm.B, lm.C, lm.D
+    eye = np.eye(A.shape[0])
+    out = {}
+    for inp in BODE_INPUTS:
+        j = lm.inputs.index(inp)
+        # H(jw) = C (jw I - A)^-1 B[:, j] + D[:, j], for every output at once
+        H = np.array([C @ np.linalg.solve(1j * wk * eye - A, B[:, j]) + D[:, j] for wk in w])
+        for name in BODE_OUTPUTS:
+            h = H[:, lm.outputs.index(name)]
+            mag = np.abs(h) * DEG  # [N/rad] -> [N/deg]
+            if mag.max() <= 1e-6:
                 continue
-            ph = np.unwrap(np.angle(np.asarray(resp.complex).ravel())) * 180.0 / math.pi
-            axes[0][j].loglog(w, mag, label=out)
-            axes[1][j].semilogx(w, ph, label=out)
+            out[name, inp] = (mag, np.degrees(np.unwrap(np.angle(h))))
+    return out
+
+
+def bode_figure(lm, w=BODE_RAD_S):
+    """Bode magnitude and phase of the nozzle loads fx, fy, fz to the boom elevator and rudder.
+
+    Parameters
+    ----------
+    lm : boomdyn.analysis.linearize.LinearModel
+        The linear model (``boomdyn linearize``).
+    w : numpy.ndarray
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two columns (elevator, rudder), magnitude above phase; drawn without pyplot.
+    """
+    from boomdyn.study.plots import new_figure
+
+    resp = bode_response(lm, w)
+    fig = new_figure(11, 6.5)
+    axes = fig.subplots(2, 2, sharex=True, squeeze=False)
+    for j, inp in enumerate(BODE_INPUTS):
+        for name in BODE_OUTPUTS:
+            if (name, inp) in resp:
+                mag, ph = resp[name, inp]
+                axes[0][j].loglog(w, mag, label=name)
+                axes[1][j].semilogx(w, ph, label=name)
         axes[0][j].set_title(f"nozzle loads / {inp.replace('_', ' ')}", fontsize=9)
         axes[0][j].set_ylabel("|f| [N/deg]")
         axes[1][j].set_ylabel("phase [deg]")
         axes[1][j].set_xlabel("frequency [rad/s]")
         for ax in (axes[0][j], axes[1][j]):
             ax.grid(alpha=0.3, which="both")
-    axes[0][0].legend(fontsize=8)
+            if ax.lines:
+                ax.legend(fontsize=8)
     fig.suptitle(lm.label, fontsize=10)
     fig.tight_layout()
     return fig
 
 
 def _check_html_target(html: str) -> None:
-    """--html FILE: its folder exists and is writable, FILE is not a directory (one line)."""
-    target = Path(html)
-    folder = target.resolve().parent
-    if target.is_dir():
-        raise ConfigError("<command line>", "--html", f"{html} is a directory, not a file")
-    if folder.exists() and not folder.is_dir():
-        raise ConfigError("<command line>", "--html", f"{folder} is not a folder")
+    """--html FILE: a file that can be written, in a folder that exists (one line)."""
+    from boomdyn.base.args import check_output_file
+
+    folder = Path(os.path.abspath(html)).parent
     if not folder.is_dir():
         raise ConfigError("<command line>", "--html", f"no such folder {folder}")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ConfigError("<command line>", "--html", f"cannot write in {folder}")
+    check_output_file(html, "--html")
 
 
 def cmd_view(args) -> int:
@@ -324,10 +366,10 @@ DESCRIPTION = (
     "radians inside; degrees only where an option or key says _deg."
 )
 EPILOG = """first steps:
-  boomdyn study --out out/                  the paper's six scenarios and out/report.md
+  boomdyn study --out out/                  the paper's study and out/report.md
   boomdyn trim --json                       the trimmed state
   boomdyn run fig5b --out out/fig5b         one scenario
-  boomdyn view out/fig5b/down_0.5.csv --html run.html   a page that opens offline
+  boomdyn view out/fig5b/down_0.5.csv --html out/run.html   a page that opens offline
 
 'boomdyn COMMAND --help' explains a command. Bad input: one line on stderr, exit status 2."""
 
@@ -353,14 +395,15 @@ COMMANDS = {
         "with the receiver flown as --receiver-control; docs/control.md.",
         [
             "boomdyn linearize --json > linear.json",
-            "boomdyn linearize --receiver-control station_keeping --eb-state moving --npz lin.npz",
-            "boomdyn linearize --bode bode.png",
+            "boomdyn linearize --receiver-control station_keeping --eb-state moving "
+            "--npz out/lin.npz",
+            "boomdyn linearize --bode out/bode.png",
         ],
     ),
     "check": (
         "Cross-check the Pinocchio model against the independent Kane model at random states "
         "(accelerations and nozzle loads, both EB states, aerodynamics off and on).",
-        ["boomdyn check", "boomdyn check --states 50 --urdf my.urdf"],
+        ["boomdyn check", "boomdyn check --states 50 --urdf my/model.urdf"],
     ),
     "scenarios": (
         "List the built-in scenarios (the paper's Figs. 4-8, and 'environment': fig7's case in "
@@ -372,9 +415,10 @@ COMMANDS = {
         "case, summary.json and plots in the output folder.",
         [
             "boomdyn run fig5b --out out/fig5b",
-            "boomdyn run my.toml --backend kane --no-plots",
-            "boomdyn run fig7 --alas my_rules.toml",
+            "boomdyn run my/scenario.toml --backend kane --no-plots",
+            "boomdyn run fig7 --alas my/rules.toml",
             "boomdyn run environment --out out/environment",
+            "boomdyn run fig5b --view --hold --out out/fig5b_live",
         ],
     ),
     "study": (
@@ -385,15 +429,16 @@ COMMANDS = {
     "sweep": (
         "Run a grid of cases from one trim in parallel and write one summary row per case "
         "(sweep.csv, sweep.json, sweep.png); results do not depend on --workers.",
-        ["boomdyn sweep my_sweep.toml --workers 2 --out out/sweep"],
+        ["boomdyn sweep my/sweep.toml --workers 2 --out out/sweep"],
     ),
     "gusts": (
         "Write the MIL-F-8785C turbulence at the receiver's centre of mass as CSV (t_s, u_m_s, "
         "v_m_s, w_m_s in S_T): the seeded frozen field the simulator samples "
         "(docs/environment.md).",
         [
-            "boomdyn gusts --level moderate --seed 1 --duration-s 600 --out gusts.csv",
-            "boomdyn gusts --level light --seed 7 --duration-s 3600 --model von_karman --out v.csv",
+            "boomdyn gusts --level moderate --seed 1 --duration-s 600 --out out/gusts.csv",
+            "boomdyn gusts --level light --seed 7 --duration-s 3600 --model von_karman "
+            "--out out/v.csv",
         ],
     ),
     "campaigns": (
@@ -415,7 +460,7 @@ COMMANDS = {
         "as one self-contained HTML page (--html; no server is started).",
         [
             "boomdyn view out/fig5b/down_0.5.csv",
-            "boomdyn view out/fig5b/down_0.5.csv --html run.html",
+            "boomdyn view out/fig5b/down_0.5.csv --html out/run.html",
             "boomdyn view out/fig5b/down_0.5.csv --speed 0.5 --hold 60",
         ],
     ),
@@ -562,7 +607,9 @@ def build_parser(argv=None) -> argparse.ArgumentParser:
     p.add_argument(
         "--bode",
         metavar="PNG",
-        help="plot the nozzle loads' response to the boom surfaces, Bode (default: none)",
+        help="write the Bode plot (magnitude [N/deg] and phase [deg] over 0.01 ... 100 rad/s) of "
+        "the nozzle loads fx, fy, fz to the boom elevator and rudder to PNG (.svg or .pdf by "
+        "the suffix) (default: none)",
     )
     p.set_defaults(func=cmd_linearize)
     p = sub.add_parser("view", help="replay a result CSV in meshcat (optional extra 'viewer')")

@@ -10,7 +10,8 @@ session with ``set -e``, then its ```python block.
 Lines that are not run, and why (both tests):
 - ``make test``, ``make test-slow``, ``make bench``: they run this test suite and the benchmarks;
 - ``boomdyn view FILE`` without ``--html`` serves the replay until Ctrl-C for a browser: it is run
-  with ``--hold 0.1`` added (the server starts, serves 0.1 s and stops);
+  with ``--hold 0.1`` added (the server starts, serves 0.1 s and stops); ``boomdyn run ... --view
+  --hold`` (until Ctrl-C) runs with ``--hold 0.1``;
 - the Dask cluster lines (``dask scheduler``, ``dask worker``, ``--scheduler tcp://HEAD:...``) need
   a cluster of machines (tests/test_montecarlo.py runs the same code on a real LocalCluster);
 - fast variant only: ``boomdyn montecarlo ... --samples N`` runs with ``--samples 4`` (the full
@@ -49,6 +50,8 @@ def _adapt(line: str, fast: bool) -> str:
         return re.sub(r"--samples \d+", "--samples 4", cmd)
     if cmd.startswith("boomdyn view ") and "--html" not in cmd:
         return f"{cmd} --hold 0.1"
+    if cmd.startswith("boomdyn run ") and re.search(r"--hold(?!\s+\d)", cmd):
+        return re.sub(r"--hold(?!\s+\d)", "--hold 0.1", cmd)  # until Ctrl-C: 0.1 s here
     return line
 
 
@@ -106,7 +109,7 @@ def _check_outputs(cwd: Path, out, py):
     assert (cwd / "out" / "fig5b" / "down_0.5.csv").is_file()
     assert (cwd / "out" / "my" / "summary.json").is_file()
     assert (cwd / "out" / "vertical_alas" / "sweep.csv").is_file()
-    page = (cwd / "run.html").read_text()
+    page = (cwd / "out" / "run.html").read_text()
     assert "<title>boomdyn: fig5b/down_0.5</title>" in page
     assert "usage: boomdyn" in out.stdout  # boomdyn --help
     # the example's numbers, said in the README's prose

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import signal
 import sys
 import time
@@ -43,6 +44,16 @@ def register_run(sub, add_common):
     add_format_option(p)
     p.add_argument("--view", action="store_true", help="show the run live in meshcat")
     p.add_argument(
+        "--hold",
+        nargs="?",
+        const=math.inf,
+        type=_hold_seconds,
+        metavar="SECONDS",
+        help="with --view: keep the viewer's page served after the run, until Ctrl-C, or for "
+        f"SECONDS, 0 ... {HOLD_MAX_S:g} [s] (default: the viewer closes with the run, unless "
+        "stdin is a terminal)",
+    )
+    p.add_argument(
         "--alas",
         metavar="FILE",
         help="fuzzy ALAS rule base TOML for the cases with "
@@ -50,6 +61,25 @@ def register_run(sub, add_common):
     )
     add_common(p)
     p.set_defaults(func=cmd_run)
+
+
+#: the longest ``boomdyn run --view --hold SECONDS`` [s] (as ``boomdyn view --hold``)
+HOLD_MAX_S = 86400.0
+
+
+def _hold_seconds(text: str) -> float:
+    """argparse type of ``--hold``: seconds in 0 ... :data:`HOLD_MAX_S`."""
+    import argparse
+
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not (math.isfinite(x) and 0.0 <= x <= HOLD_MAX_S):
+        raise argparse.ArgumentTypeError(
+            f"expected a number of seconds in 0 ... {HOLD_MAX_S:g}, got {text!r}"
+        )
+    return x
 
 
 def register_study(sub, add_common):
@@ -61,9 +91,14 @@ def register_study(sub, add_common):
 
 
 def cmd_scenarios(args) -> int:
-    for n in builtin_names():
+    names, study = builtin_names(), study_names()
+    print(
+        f"{len(names)} built-in scenarios: 'boomdyn study' runs {len(study)} of them (the paper's "
+        "study); those marked 'not in the study' run with 'boomdyn run NAME'"
+    )
+    for n in names:
         s = load_scenario(n)
-        print(f"{n:7s} {s.title}")
+        print(f"{n:7s} {s.title}" + ("" if n in study else " (not in the study)"))
         print(f"        cases: {', '.join(c.name for c in s.cases)}; horizon {s.horizon:g} s")
     return 0
 
@@ -75,6 +110,10 @@ def _build(args, backend="pinocchio"):
 
 
 def cmd_run(args) -> int:
+    from boomdyn.base.errors import ConfigError
+
+    if args.hold is not None and not args.view:
+        raise ConfigError("<command line>", "--hold", "keeps the viewer open: it needs --view")
     scen = load_scenario(args.scenario)  # validated before anything is built or written
     out = Path(args.out) if args.out else child_path(Path("out"), scen.name)
     check_writable_dir(out, "--out")
@@ -115,9 +154,14 @@ def _cmd_run(args, scen, out, child) -> int:
 
     files = scenario_files(scen, not args.no_plots, args.format)
     with OutputFolder(out, "boomdyn run", scen.name, ahead=files) as folder:
-        print(f"boomdyn run {scen.name}: {len(scen.cases)} cases -> {out}/", file=sys.stderr)
+        n = len(scen.cases)
+        print(
+            f"boomdyn run {scen.name}: {n} case{'' if n == 1 else 's'} -> {out}/", file=sys.stderr
+        )
         _say_removed(folder)
-        srun = _run_into(out, system, scen, tr, alas, live, args.no_plots, args.format, child)
+        srun = _run_into(
+            out, system, scen, tr, alas, live, args.no_plots, args.format, child, args.hold
+        )
     failed = [r.case.name for r in srun.runs if r.result.status == "failed"]
     return 1 if failed else 0
 
@@ -131,9 +175,29 @@ def _say_removed(folder) -> None:
         )
 
 
-def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None):
-    """Run the scenario's cases, each case's files on disk as soon as it ends (the figure
-    drawn by ``child``, a :class:`~boomdyn.study.plotfork.FigureChild`, if given)."""
+def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None, hold=None):
+    """Run the scenario's cases, each case's files on disk as soon as it ends.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        Output folder (held by the caller's :class:`~boomdyn.base.io.OutputFolder`).
+    system, scen, tr, alas
+        The system, the scenario, its trim and the ALAS rule base (None: packaged).
+    live : viewer.live.LiveView or None
+        The live view the runs are shown in (``--view``).
+    no_plots, fmt
+        Skip the figure; its format.
+    child : boomdyn.study.plotfork.FigureChild, optional
+        Draws the figure while the cases run.
+    hold : float, optional
+        With ``live``: seconds the viewer stays served after the run (``inf``: until Ctrl-C or
+        SIGTERM); None: until Ctrl-C if stdin is a terminal, else it closes with the run.
+
+    Returns
+    -------
+    boomdyn.study.runner.ScenarioRun
+    """
     from boomdyn.study.runner import (
         ScenarioRun,
         SummaryRows,
@@ -169,16 +233,30 @@ def _run_into(out, system, scen, tr, alas, live, no_plots, fmt, child=None):
             figure=child,
             rows=rows if len(rows) == len(srun.runs) else None,
         )
-        if live is not None and sys.stdin.isatty():
-            print("run finished; the viewer stays open: Ctrl-C to close it", file=sys.stderr)
-            try:
-                signal.pause()
-            except KeyboardInterrupt:
-                pass
+        if live is not None and (hold is not None or sys.stdin.isatty()):
+            _hold_viewer(live, math.inf if hold is None else hold)
     finally:
         if live is not None:
             live.close()
     return srun
+
+
+def _hold_viewer(live, seconds: float) -> None:
+    """Keep ``live``'s page served for ``seconds`` (``inf``: until Ctrl-C; SIGTERM ends it too,
+    through :func:`~boomdyn.base.args.terminate_as_exit`)."""
+    url = getattr(getattr(live, "ov", None), "url", "the viewer")
+    how = "Ctrl-C to close it" if math.isinf(seconds) else f"for {seconds:g} s (Ctrl-C closes it)"
+    print(f"run finished; {url} stays served: {how}", file=sys.stderr, flush=True)
+    end = time.monotonic() + seconds
+    # a background job may have inherited SIGINT ignored: Ctrl-C must still close the viewer
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        while (left := end - time.monotonic()) > 0:
+            time.sleep(min(0.2, left))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _cell(text) -> str:
