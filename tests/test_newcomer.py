@@ -269,3 +269,48 @@ def test_output_into_a_closed_pipe_is_not_an_error():
     )
     assert out.stdout.startswith("trim: theta"), out.stdout
     assert out.stderr == "", out.stderr
+
+
+# -- the slow first use says what it does (issue 24) ------------------------------------------
+
+
+def test_kane_derivation_says_what_it_does_once(tmp_path, monkeypatch, capsys):
+    """The first ``boomdyn check`` or Kane run derived the equations in sympy for minutes
+    without a word: the derivation prints one line on stderr (what, how long, where cached),
+    once per process; reading the cache prints nothing."""
+    from boomdyn.dynamics import kane
+
+    monkeypatch.setenv("BOOMDYN_CACHE", str(tmp_path))
+    monkeypatch.setattr(kane, "_timings", {})
+    monkeypatch.setattr(kane, "_generate", lambda moving: f"def f():\n    return {moving}\n")
+    assert kane.load_generated(False)["f"]() is False
+    assert kane.load_generated(True)["f"]() is True
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1, err
+    assert "Kane" in err and "sympy" in err and "min" in err and str(tmp_path) in err, err
+    monkeypatch.setattr(kane, "_timings", {})
+    kane.load_generated(False)  # cached now: silent
+    kane.load_generated(True)
+    assert capsys.readouterr().err == ""
+
+
+def test_check_with_a_warm_cache_is_silent_on_stderr(capsys):
+    rc = cli.main(["check", "--states", "1"])
+    out, err = capsys.readouterr()
+    assert rc == 0 and "ok" in out
+    assert err == "", err
+
+
+@pytest.mark.slow
+def test_first_check_in_an_empty_cache_says_so(tmp_path):
+    env = dict(__import__("os").environ, BOOMDYN_CACHE=str(tmp_path))
+    p = subprocess.run(
+        [sys.executable, "-m", "boomdyn.cli", "check", "--states", "1"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=1800,
+    )
+    assert p.returncode == 0, p.stderr
+    said = [ln for ln in p.stderr.splitlines() if "Kane" in ln]
+    assert len(said) == 1 and said[0].startswith("boomdyn: deriving the Kane model's"), p.stderr

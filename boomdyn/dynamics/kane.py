@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import sys
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -265,9 +266,23 @@ def _generate(moving: bool) -> str:
 
 
 def load_generated(moving: bool) -> dict:
-    """The generated functions (derived once, then read from the cache)."""
-    path = cache_dir() / f"kane_{'moving' if moving else 'static'}_{_source_hash()}.py"
+    """The generated functions (derived once, then read from the cache).
+
+    The first use for a source and sympy version derives the equations in sympy (a minute or
+    more) and says so in one line on stderr (one per process); later uses read the cache
+    silently.
+    """
+    kind = "moving" if moving else "static"
+    path = cache_dir() / f"kane_{kind}_{_source_hash()}.py"
     if not path.exists():
+        if not _timings:  # one line per process, before the first derivation
+            print(
+                "boomdyn: deriving the Kane model's equations in sympy (EB static and moving, "
+                "1-3 min on two cores; once for this source and sympy version, then cached in "
+                f"{path.parent})",
+                file=sys.stderr,
+                flush=True,
+            )
         t0 = time.perf_counter()
         src = _generate(moving)
         path.parent.mkdir(parents=True, exist_ok=True)
