@@ -182,13 +182,10 @@ def cmd_modes(args) -> int:
 
 
 def _check_output_file(path, flag):
-    from boomdyn.base.args import check_writable_dir
+    from boomdyn.base.args import check_output_file
 
     if path is not None:
-        p = Path(path)
-        if p.is_dir():
-            raise ConfigError("<command line>", flag, f"{p} is a directory")
-        check_writable_dir(p.resolve().parent, flag)
+        check_output_file(path, flag)
 
 
 def _parent_made(path) -> Path:
@@ -321,17 +318,13 @@ def bode_figure(lm, w=BODE_RAD_S):
 
 
 def _check_html_target(html: str) -> None:
-    """--html FILE: its folder exists and is writable, FILE is not a directory (one line)."""
-    target = Path(html)
-    folder = target.resolve().parent
-    if target.is_dir():
-        raise ConfigError("<command line>", "--html", f"{html} is a directory, not a file")
-    if folder.exists() and not folder.is_dir():
-        raise ConfigError("<command line>", "--html", f"{folder} is not a folder")
+    """--html FILE: a file that can be written, in a folder that exists (one line)."""
+    from boomdyn.base.args import check_output_file
+
+    folder = Path(os.path.abspath(html)).parent
     if not folder.is_dir():
         raise ConfigError("<command line>", "--html", f"no such folder {folder}")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ConfigError("<command line>", "--html", f"cannot write in {folder}")
+    check_output_file(html, "--html")
 
 
 def cmd_view(args) -> int:

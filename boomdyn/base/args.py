@@ -52,9 +52,46 @@ def positive_number(text: str) -> float:
     return x
 
 
+def _check_path_text(path, flag: str) -> None:
+    """An empty path, a component longer than the file system allows, or a path that cannot be
+    looked up (a loop of symbolic links, a dangling link where a folder is needed): one line."""
+    text = os.fspath(path)
+    if text == "":
+        raise ConfigError("<command line>", flag, "empty path")
+    for part in Path(text).parts:
+        if len(os.fsencode(part)) > 255:
+            raise ConfigError(
+                "<command line>",
+                flag,
+                f"{text}: a name of {len(os.fsencode(part))} bytes (at most 255)",
+            )
+
+
+def _lookup_error(path: Path, flag: str) -> None:
+    """``path`` or an ancestor that cannot be looked up (ELOOP, EACCES, ENAMETOOLONG): one line;
+    a dangling symbolic link where a folder is to be made, too."""
+    for p in (path, *path.parents):
+        try:
+            os.stat(p)
+        except FileNotFoundError:
+            if os.path.islink(p):
+                raise ConfigError(
+                    "<command line>", flag, f"{p} is a symbolic link to nothing"
+                ) from None
+            continue
+        except NotADirectoryError:
+            continue  # reported below, at the ancestor that is a file
+        except OSError as exc:
+            raise ConfigError("<command line>", flag, f"cannot use {p}: {exc.strerror}") from None
+        return
+
+
 def check_writable_dir(path: Path, flag: str) -> None:
     """Fail before any work (one line, exit 2) if results cannot be written under ``path``; the
     probe leaves nothing behind."""
+    _check_path_text(path, flag)
+    path = Path(os.path.abspath(path))
+    _lookup_error(path, flag)
     if path.exists() and not path.is_dir():
         raise ConfigError("<command line>", flag, f"{path} exists and is not a directory")
     anc = path
@@ -68,6 +105,18 @@ def check_writable_dir(path: Path, flag: str) -> None:
         raise ConfigError(
             "<command line>", flag, f"cannot write under {anc}: {exc.strerror}"
         ) from None
+
+
+def check_output_file(path, flag: str) -> None:
+    """Fail before any work (one line, exit 2) if result file ``path`` cannot be written: a
+    directory, socket, device or link loop there, a name too long, a folder that cannot be
+    made. A FIFO, the null device or a terminal is fine (written through, never replaced:
+    :func:`boomdyn.base.io.target_kind`)."""
+    from boomdyn.base.io import target_kind
+
+    _check_path_text(path, flag)
+    if target_kind(path, flag) != "sink":
+        check_writable_dir(Path(os.path.abspath(path)).parent, flag)
 
 
 def check_free_space(path: Path, nbytes: int, flag: str, what: str) -> None:

@@ -15,9 +15,11 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import hashlib
 import json
 import math
 import os
+import stat
 import tempfile
 
 from boomdyn.base.errors import ConfigError
@@ -26,6 +28,8 @@ TMP_PREFIX = ".tmp-"
 LOCK_NAME = ".boomdyn.lock"
 MANIFEST_NAME = "manifest.json"
 _TMP_RANDOM = 8  # length of tempfile's random part of a name (CPython's _RandomNameSequence)
+#: longest target name [bytes] a temporary's name carries whole (prefix + random + name <= 255)
+_TMP_NAME_KEPT = 200
 _ACTIVE: dict = {}  # real path of a folder held by this process -> its OutputFolder
 
 
@@ -36,20 +40,109 @@ def _named(exc: OSError, path: str) -> OSError:
     return type(exc)(exc.errno, exc.strerror or os.strerror(exc.errno), path)
 
 
+def target_kind(path, flag: str | None = None) -> str:
+    """What is at output path ``path`` for a writer: ``"new"`` (nothing), ``"file"`` (a regular
+    file, or a symbolic link to one), or ``"sink"`` (a FIFO, the null device or a terminal,
+    through a link or not: written through, never replaced). Anything else (a directory, a
+    socket, a block device, another character device, a loop of symbolic links, a name longer
+    than the file system allows) is :class:`~boomdyn.base.errors.ConfigError` naming the path
+    (and ``flag``, the option that named it, if given).
+    """
+    path = os.fspath(path)
+
+    def refuse(reason: str):
+        if flag is None:
+            return ConfigError(path, "output", reason)
+        return ConfigError("<command line>", flag, f"{path} {reason}")
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        if os.path.islink(path):
+            return "file"  # a dangling link: replaced by the new file, as a file would be
+        _check_name_length(path, refuse)
+        return "new"
+    except OSError as exc:
+        raise refuse(f"cannot be written: {exc.strerror}") from None
+    mode = st.st_mode
+    if stat.S_ISREG(mode):
+        return "file"
+    if stat.S_ISFIFO(mode) or (stat.S_ISCHR(mode) and _is_sink_device(st.st_rdev)):
+        return "sink"
+    raise refuse(
+        f"is {_kind_name(mode)}, not a file: boomdyn writes regular files, FIFOs, the null "
+        "device and terminals only"
+    )
+
+
+def _kind_name(mode: int) -> str:
+    for test, name in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISSOCK, "a socket"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISCHR, "a character device"),
+    ):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _is_sink_device(rdev: int) -> bool:
+    """The null device, or a terminal (Linux: ttys 4, the console 5, pseudo-terminals 136-143)."""
+    try:
+        if rdev == os.stat(os.devnull).st_rdev:
+            return True
+    except OSError:
+        pass
+    return os.major(rdev) in (4, 5, *range(136, 144))
+
+
+def _check_name_length(path: str, refuse) -> None:
+    """A name longer than its file system's limit (NAME_MAX bytes) is refused up front."""
+    name = os.path.basename(path) or path
+    folder = os.path.dirname(os.path.abspath(path))
+    try:
+        limit = os.pathconf(folder if os.path.isdir(folder) else "/", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(os.fsencode(name)) > limit:
+        raise refuse(f"has a file name of {len(os.fsencode(name))} bytes; at most {limit}")
+
+
+def _tmp_suffix(name: str) -> str:
+    """The part of a temporary's name that identifies its target ``name`` (the name itself, or
+    a digest of it for a name too long to carry inside another)."""
+    if len(os.fsencode(name)) <= _TMP_NAME_KEPT:
+        return name
+    return "~" + hashlib.sha256(os.fsencode(name)).hexdigest()[:24]
+
+
 @contextlib.contextmanager
-def atomic_writer(path, binary: bool = False, claim: bool = True):
+def atomic_writer(path, binary: bool = False, claim: bool = True, sink_ok: bool = True):
     """A file (text, or bytes if ``binary``) to write ``path`` through: a temporary file in the
     same folder, synced and renamed onto ``path`` when the block ends, removed if it raises (no
     partial file ever). An OSError (disk full, file-size limit, a directory in the way) names
     ``path``. Inside a held :class:`OutputFolder` the file is first claimed in its manifest
-    (``claim=False``: the manifest itself, which is the claim)."""
+    (``claim=False``: the manifest itself, which is the claim).
+
+    A FIFO, the null device or a terminal at ``path`` is written through and stays what it is
+    (a sink is never replaced, nor claimed; ``sink_ok=False``: refused too); any other
+    non-regular file there is refused (:func:`target_kind`)."""
     path = os.fspath(path)
+    if target_kind(path) == "sink":
+        if not sink_ok:
+            raise ConfigError(path, "output", "is not a regular file; nothing written")
+        with _sink(path, binary) as fh:
+            yield fh
+        return
     d = os.path.dirname(os.path.abspath(path))
     folder = _ACTIVE.get(os.path.realpath(d)) if claim else None
     if folder is not None:
         folder.claim(os.path.basename(path))
     try:
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=TMP_PREFIX, suffix=os.path.basename(path))
+        fd, tmp = tempfile.mkstemp(
+            dir=d, prefix=TMP_PREFIX, suffix=_tmp_suffix(os.path.basename(path))
+        )
     except OSError as exc:
         raise _named(exc, path) from None
     try:
@@ -63,6 +156,28 @@ def atomic_writer(path, binary: bool = False, claim: bool = True):
         if os.path.exists(tmp):
             os.unlink(tmp)
         if isinstance(exc, OSError) and exc.filename in (None, tmp):
+            raise _named(exc, path) from None
+        raise
+
+
+@contextlib.contextmanager
+def _sink(path: str, binary: bool):
+    """``path`` (a FIFO, the null device, a terminal) opened for writing as it is: no temporary,
+    no rename, no truncation of anything."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_NOCTTY | os.O_CLOEXEC)
+        st = os.fstat(fd)
+    except OSError as exc:
+        raise _named(exc, path) from None
+    if not (stat.S_ISFIFO(st.st_mode) or stat.S_ISCHR(st.st_mode)):  # swapped since the check
+        os.close(fd)
+        raise ConfigError(path, "output", "changed while being opened; nothing written")
+    try:
+        with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", newline="") as fh:
+            yield fh
+            fh.flush()
+    except OSError as exc:
+        if exc.filename is None:
             raise _named(exc, path) from None
         raise
 
@@ -140,7 +255,7 @@ def atomic_write_json(path, obj, *, sort_keys: bool = True) -> None:
 # ------------------------------------------------------------------ output folders
 def _write_replace(path: str, text: str) -> None:
     """Atomic write for the manifest itself (not claimed: it is the claim)."""
-    with atomic_writer(path, claim=False) as fh:
+    with atomic_writer(path, claim=False, sink_ok=False) as fh:
         fh.write(text)
 
 
@@ -150,8 +265,11 @@ def _plain_name(n) -> bool:
 
 def read_manifest(folder: str) -> dict:
     """The manifest of ``folder`` ({} if none or unreadable: then nothing is owned)."""
+    path = os.path.join(folder, MANIFEST_NAME)
     try:
-        with open(os.path.join(folder, MANIFEST_NAME), encoding="utf-8") as fh:
+        if not stat.S_ISREG(os.lstat(path).st_mode):  # a link, FIFO or device: not ours
+            return {}
+        with open(path, encoding="utf-8") as fh:
             m = json.load(fh)
     except (OSError, ValueError):
         return {}
@@ -165,11 +283,14 @@ def read_manifest(folder: str) -> dict:
     }
 
 
-def _stale_temporary(name: str, owned: set) -> bool:
-    """``name`` is a temporary of :func:`atomic_writer` for a file in ``owned``."""
-    if not name.startswith(TMP_PREFIX):
-        return False
-    return name[len(TMP_PREFIX) + _TMP_RANDOM :] in owned
+def _temporaries_of(owned: set):
+    """Test of a name: is it a temporary of :func:`atomic_writer` for a file in ``owned``?"""
+    suffixes = {_tmp_suffix(n) for n in owned}
+
+    def stale(name: str) -> bool:
+        return name.startswith(TMP_PREFIX) and name[len(TMP_PREFIX) + _TMP_RANDOM :] in suffixes
+
+    return stale
 
 
 def remove_owned(folder: str, flag: str = "--out") -> list:
@@ -190,7 +311,8 @@ def remove_owned(folder: str, flag: str = "--out") -> list:
                 _release(p, fd)
             with contextlib.suppress(OSError):
                 os.rmdir(p)  # only if empty: a user's files in it stay
-    return removed + _remove_files(folder, lambda n: n in owned or _stale_temporary(n, owned))
+    stale = _temporaries_of(owned)
+    return removed + _remove_files(folder, lambda n: n in owned or stale(n))
 
 
 def _remove_files(folder: str, doomed) -> list:
@@ -211,10 +333,31 @@ def _acquire(folder: str, flag: str) -> int:
     Busy: :class:`~boomdyn.base.errors.ConfigError` naming ``flag`` and the holder's pid."""
     lock = os.path.join(folder, LOCK_NAME)
     while True:
-        try:
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        with contextlib.suppress(FileNotFoundError):  # a device is not even opened
+            if not stat.S_ISREG(os.lstat(lock).st_mode) and not os.path.islink(lock):
+                raise ConfigError(
+                    "<command line>", flag, f"{lock} is not a regular file (boomdyn's lock)"
+                )
+        try:  # never through a link, never onto a device or FIFO: only boomdyn's own file
+            fd = os.open(
+                lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644
+            )
         except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise ConfigError(
+                    "<command line>",
+                    flag,
+                    f"{lock} is a symbolic link, not boomdyn's lock file; remove it",
+                ) from None
             raise _named(exc, lock) from None
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:  # a hard link: another's file
+            os.close(fd)
+            raise ConfigError(
+                "<command line>",
+                flag,
+                f"{lock} is not boomdyn's lock file (a regular file of one link); remove it",
+            )
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
@@ -371,7 +514,7 @@ class OutputFolder:
             ):
                 self.files, self.folders = set(old["files"]), set(old["folders"])
                 owned = {*self.files, MANIFEST_NAME}
-                self.removed = _remove_files(self.path, lambda n: _stale_temporary(n, owned))
+                self.removed = _remove_files(self.path, _temporaries_of(owned))
             else:
                 self.removed = remove_owned(self.path, self.flag)
             self._ahead = self._unclaimed(self.ahead)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from aero import turbulence as tb
-from boomdyn.base.args import check_writable_dir, terminate_as_exit, whole_number
+from boomdyn.base.args import check_output_file, terminate_as_exit, whole_number
 from boomdyn.base.errors import ConfigError
 from boomdyn.base.io import atomic_writer
 
@@ -125,10 +126,8 @@ def cmd_gusts(args) -> int:
         raise ConfigError(
             "<command line>", "--dt-s", f"{n} rows > {MAX_ROWS}: use a longer step or a shorter run"
         )
+    check_output_file(args.out, "--out")
     out = Path(args.out)
-    check_writable_dir(out.resolve().parent, "--out")
-    if out.is_dir():
-        raise ConfigError("<command line>", "--out", f"{out} is a directory")
     signal.signal(signal.SIGTERM, terminate_as_exit)
     from boomdyn.sim.wind_turbulence import TurbulenceWind
 
@@ -146,7 +145,7 @@ def cmd_gusts(args) -> int:
     )
     src.y_ref = float(p_R[1])
     t = np.arange(n) * args.dt_s
-    out.resolve().parent.mkdir(parents=True, exist_ok=True)  # probed writable above
+    Path(os.path.abspath(out)).parent.mkdir(parents=True, exist_ok=True)  # probed above
     import csv  # here: the records writer alone uses it (~1 ms of every run's imports)
 
     with atomic_writer(out) as fh:
