@@ -314,3 +314,35 @@ def test_first_check_in_an_empty_cache_says_so(tmp_path):
     assert p.returncode == 0, p.stderr
     said = [ln for ln in p.stderr.splitlines() if "Kane" in ln]
     assert len(said) == 1 and said[0].startswith("boomdyn: deriving the Kane model's"), p.stderr
+
+
+# -- docs that point outside the repository (issue 24) ----------------------------------------
+
+#: Markdown files the programs write (named in the docs as outputs, not as references)
+WRITTEN_MD = {"report.md", "summary.md"}
+
+
+def _doc_sources():
+    yield ROOT / "README.md"
+    yield from sorted((ROOT / "docs").rglob("*.md"))
+    yield from sorted((ROOT / "docs").rglob("*.py"))
+    for pkg in ("boomdyn", "aero", "viewer"):
+        yield from sorted((ROOT / pkg).rglob("*.py"))
+
+
+def test_docs_cite_only_files_inside_the_repository():
+    """docs/environment.md and boomdyn/sim/protocols.py cited ``/work/contract.md``,
+    boomdyn/dynamics/coupled.py ``pinocchio-notes.md``: files no clone has. Every ``*.md`` a doc
+    or docstring names exists in the repository, and none names an absolute path of a machine."""
+    bad = []
+    for src in _doc_sources():
+        text = src.read_text()
+        for m in re.finditer(r"(?<![\w/.-])(/(?:work|home|root|Users|tmp)/[\w./-]+)", text):
+            bad.append(f"{src.relative_to(ROOT)}: {m.group(1)}")
+        for m in re.finditer(r"(?<![\w/.-])([\w./-]*[\w-]\.md)\b", text):
+            name = m.group(1)
+            if Path(name).name in WRITTEN_MD or name.startswith(("http", "out/", "DIR/")):
+                continue
+            if not any((base / name).is_file() for base in (ROOT, src.parent, ROOT / "docs")):
+                bad.append(f"{src.relative_to(ROOT)}: {name}")
+    assert not bad, bad

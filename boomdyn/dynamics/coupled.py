@@ -7,7 +7,7 @@
 
 In both states the nozzle load (paper Eq. 18) and F12 (Eq. 17) come from the RNEA joint wrenches
 evaluated with the accelerations found: ``data.f[j]`` is the wrench the parent body applies to the
-subtree of joint j, in joint j's local frame (pinocchio-notes.md).
+subtree of joint j, in joint j's local frame (Pinocchio's RNEA; docs/conventions.md, nozzle load).
 """
 
 from __future__ import annotations
