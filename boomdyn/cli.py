@@ -177,8 +177,32 @@ def cmd_modes(args) -> int:
             if not m.name:
                 m.name = classify_coupled(m)
             print("  ", m.line())
-    print("\nUnstable modes are explained in docs/modes.md.")
+    print("\n" + modes_footer(lins))
     return 0
+
+
+def modes_footer(lins) -> str:
+    """The last line of ``boomdyn modes``: how many modes are unstable, and where they are
+    explained (docs/modes.md) -- "none" when every mode is stable or neutral.
+
+    Parameters
+    ----------
+    lins : list of boomdyn.analysis.modes.Linearization
+        The linearizations printed (each with its ``label`` and ``modes``).
+
+    Returns
+    -------
+    str
+    """
+    bad = [(lin.label, m) for lin in lins for m in lin.modes if m.stability == "unstable"]
+    if not bad:
+        return "No mode is unstable (every mode is stable or neutral); docs/modes.md explains them."
+    where = sorted({label for label, _ in bad})
+    n = len(bad)
+    return (
+        f"{n} unstable mode{'' if n == 1 else 's'} (in {'; '.join(where)}): docs/modes.md "
+        "explains them."
+    )
 
 
 def _check_output_file(path, flag):

@@ -346,3 +346,41 @@ def test_docs_cite_only_files_inside_the_repository():
             if not any((base / name).is_file() for base in (ROOT, src.parent, ROOT / "docs")):
                 bad.append(f"{src.relative_to(ROOT)}: {name}")
     assert not bad, bad
+
+
+# -- what boomdyn modes says about unstable modes (issue 24) ----------------------------------
+
+
+@pytest.mark.parametrize("control", [None, "station_keeping", "none"])
+def test_modes_footer_counts_the_unstable_modes_it_printed(control, capsys):
+    """"Unstable modes are explained in docs/modes.md" was printed when no mode was unstable
+    (the station-keeping receiver): the last line counts the UNSTABLE rows of the table."""
+    argv = ["modes"] + ([] if control is None else ["--receiver-control", control])
+    rc, out, err = run_cli(capsys, *argv)
+    assert rc == 0, err
+    rows = [ln for ln in out.splitlines() if "zeta" in ln or "NEUTRAL" in ln]
+    unstable = sum("UNSTABLE" in ln for ln in rows)
+    last = out.strip().splitlines()[-1]
+    if unstable:
+        assert last.startswith(f"{unstable} unstable mode"), last
+    else:
+        assert last.startswith("No mode is unstable"), last
+    if control == "station_keeping":  # docs/control.md: every coupled mode damped
+        assert unstable == 0
+
+
+def test_report_stability_paragraph_follows_the_mode():
+    from types import SimpleNamespace
+
+    from boomdyn.study.paper import stability_lines
+
+    def mode(re_):
+        return SimpleNamespace(
+            eigenvalue=complex(re_, 0.5),
+            stability="unstable" if re_ > 0 else "stable",
+            time_to_double_or_half=1.0,
+        )
+
+    assert "divergence (+0.090" in stability_lines(SimpleNamespace(lateral=mode(0.09)))[0]
+    text = stability_lines(SimpleNamespace(lateral=mode(-0.2)))[0]
+    assert "not fully stable" not in text and "stable or neutral" in text, text

@@ -412,7 +412,17 @@ def scenario_lines(name: str, srun, fmt: str = "png") -> list:
 
 
 def stability_lines(ex) -> list:
+    """The report's paragraph on the coupled system's stability: the slow lateral divergence
+    when the least stable lateral mode is unstable, else that every lateral mode is stable (a
+    parameter file of one's own may change it; the text follows the mode, not the paper)."""
     lat = ex.lateral
+    if lat.stability != "unstable":
+        return [
+            "Every lateral mode of the coupled system is stable or neutral here (least stable "
+            f"{lat.eigenvalue.real:+.3f} +- {abs(lat.eigenvalue.imag):.3f}j 1/s): the slow lateral "
+            "divergence of the paper's configuration (docs/modes.md) is not present.",
+            "",
+        ]
     return [
         "The coupled system with an uncontrolled receiver is not fully stable: a slow lateral "
         f"divergence ({lat.eigenvalue.real:+.3f} +- {lat.eigenvalue.imag:.3f}j 1/s, doubling in "
