@@ -651,8 +651,12 @@ def test_prune_keeps_the_newest_builds(tmp_path):
 
     names = [f"boomdyn_kernels_{i:016x}" for i in range(7)]
     for k, n in enumerate(names):
-        for f in (f"{n}.json", f"{n}-1-ab.cpython-311.so", f"{n}-1-ab.cpython-311.so.calls.pkl"):
+        so, calls = f"{n}-1-ab.cpython-311.so", f"{n}-1-ab.cpython-311.so.calls.pkl"
+        table = dict(validated=True, source_hash=n[-16:], module_file=so, calls_file=calls)
+        (tmp_path / f"{n}.json").write_text(json.dumps(table))
+        for f in (so, calls):
             (tmp_path / f).write_text("x")
+        for f in (f"{n}.json", so, calls):
             os.utime(tmp_path / f, (1000 + k, 1000 + k))
     current = names[0]  # the oldest, yet the one in use: kept
     removed = aot.prune(tmp_path, current, keep=3)

@@ -816,9 +816,11 @@ def test_numba_cache_follows_the_source_tree(tmp_path):
     import time
 
     others = tmp_path / "numba"
-    for i in range(5):
-        (others / f"old{i}").mkdir(parents=True)
-        os.utime(others / f"old{i}", (time.time() - 1000 * (i + 1),) * 2)
+    old = [f"{i:016x}" for i in range(5)]  # boomdyn's caches of five other trees
+    for i, name in enumerate(old):
+        (others / name).mkdir(parents=True)
+        (others / name / jit.NUMBA_CACHE_MARK).touch()
+        os.utime(others / name, (time.time() - 1000 * (i + 1),) * 2)
     code = (
         "import os; from boomdyn.base import jit; jit.prepare_numba(); "
         "print(os.environ.get('NUMBA_CACHE_DIR'), jit.source_hash())"
@@ -828,7 +830,7 @@ def test_numba_cache_follows_the_source_tree(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     where, digest = out.stdout.split()
     assert where == str(others / digest)
-    assert sorted(p.name for p in others.iterdir()) == sorted(["old0", "old1", "old2", digest])
+    assert sorted(p.name for p in others.iterdir()) == sorted([*old[:3], digest])
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "mine")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.split()[0] == str(tmp_path / "mine")

@@ -196,7 +196,7 @@ def test_a_fifo_in_place_of_the_manifest_neither_blocks_nor_is_replaced(tmp_path
     out.mkdir()
     os.mkfifo(out / io.MANIFEST_NAME)
     assert io.read_manifest(str(out)) == {}  # not opened: a FIFO with no writer would block
-    with pytest.raises(ConfigError, match="not a regular file"):
+    with pytest.raises(OSError, match="not a regular file"):
         with io.OutputFolder(out, "boomdyn run", "t"):
             pass
     assert stat.S_ISFIFO(os.lstat(out / io.MANIFEST_NAME).st_mode)
@@ -209,7 +209,7 @@ def test_target_kind_classifies(tmp_path):
     assert io.target_kind(tmp_path / "new") == "new"
     os.mkfifo(tmp_path / "p")
     assert io.target_kind(tmp_path / "p") == "sink"
-    with pytest.raises(ConfigError, match="directory"):
+    with pytest.raises(IsADirectoryError):
         io.target_kind(tmp_path)
     with pytest.raises(ConfigError, match="--x"):
         io.target_kind(tmp_path, "--x")

@@ -45,14 +45,15 @@ def target_kind(path, flag: str | None = None) -> str:
     file, or a symbolic link to one), or ``"sink"`` (a FIFO, the null device or a terminal,
     through a link or not: written through, never replaced). Anything else (a directory, a
     socket, a block device, another character device, a loop of symbolic links, a name longer
-    than the file system allows) is :class:`~boomdyn.base.errors.ConfigError` naming the path
-    (and ``flag``, the option that named it, if given).
+    than the file system allows) is refused: :class:`~boomdyn.base.errors.ConfigError` naming
+    ``flag`` (the option that named the path) and the path, or, without ``flag`` (a writer met
+    it), an OSError naming the path.
     """
     path = os.fspath(path)
 
-    def refuse(reason: str):
-        if flag is None:
-            return ConfigError(path, "output", reason)
+    def refuse(reason: str, code: int = errno.EINVAL):
+        if flag is None:  # met while writing: a fault of the run (the CLI: exit 1, one line)
+            return OSError(code, reason, path)
         return ConfigError("<command line>", flag, f"{path} {reason}")
 
     try:
@@ -69,6 +70,8 @@ def target_kind(path, flag: str | None = None) -> str:
         return "file"
     if stat.S_ISFIFO(mode) or (stat.S_ISCHR(mode) and _is_sink_device(st.st_rdev)):
         return "sink"
+    if stat.S_ISDIR(mode):
+        raise refuse(os.strerror(errno.EISDIR), errno.EISDIR)
     raise refuse(
         f"is {_kind_name(mode)}, not a file: boomdyn writes regular files, FIFOs, the null "
         "device and terminals only"
@@ -131,7 +134,7 @@ def atomic_writer(path, binary: bool = False, claim: bool = True, sink_ok: bool 
     path = os.fspath(path)
     if target_kind(path) == "sink":
         if not sink_ok:
-            raise ConfigError(path, "output", "is not a regular file; nothing written")
+            raise OSError(errno.EINVAL, "is not a regular file; nothing written", path)
         with _sink(path, binary) as fh:
             yield fh
         return
@@ -171,7 +174,7 @@ def _sink(path: str, binary: bool):
         raise _named(exc, path) from None
     if not (stat.S_ISFIFO(st.st_mode) or stat.S_ISCHR(st.st_mode)):  # swapped since the check
         os.close(fd)
-        raise ConfigError(path, "output", "changed while being opened; nothing written")
+        raise OSError(errno.EINVAL, "changed while being opened; nothing written", path)
     try:
         with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", newline="") as fh:
             yield fh

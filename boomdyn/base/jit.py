@@ -105,11 +105,40 @@ def find_build(digest: str | None = None):
     if not isinstance(table, dict) or not table.get("validated"):
         return None
     path = d / str(table.get("module_file", ""))
-    if path.parent != d or not path.is_file():
+    if path.parent != d or not path.is_file() or not _files_intact(d, table):
         return None
     if table.get("native_file") and _native_file(table) is None:
         return None  # its compiled loops' shim is gone (pruned, or the cache moved): stale
     return name, path, table
+
+
+#: the files of an AOT build whose bytes its table's SHA-256 digests vouch for
+BUILD_FILES = ("module_file", "checker_file", "entries_file")
+
+
+def file_digest(path) -> str:
+    """SHA-256 (hex) of the bytes of file ``path``."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _files_intact(d: Path, table: dict) -> bool:
+    """Whether every file an AOT build's table names has the SHA-256 recorded when it was
+    installed (always hashed, a few ms: a truncated or corrupted module is never handed to the
+    dynamic loader, whose failure on a damaged ELF file is a bus error or an illegal
+    instruction, not an exception). A table without digests is not trusted."""
+    digests = table.get("sha256")
+    if not isinstance(digests, dict):
+        return False
+    for key in BUILD_FILES:
+        if not table.get(key) and key != "module_file":
+            continue
+        path = d / str(table.get(key))
+        try:
+            if path.parent != d or digests.get(key) != file_digest(path):
+                return False
+        except OSError:
+            return False
+    return True
 
 
 def _native_file(table):
@@ -209,6 +238,7 @@ def prepare_numba() -> None:
     d = cache_dir() / "numba" / source_hash()
     try:
         d.mkdir(parents=True, exist_ok=True)
+        (d / NUMBA_CACHE_MARK).touch()  # made by boomdyn: the only folders pruning may remove
         os.utime(d)
     except OSError:  # nowhere to keep it: numba's own default (next to the sources)
         return
@@ -220,11 +250,28 @@ def prepare_numba() -> None:
         config.CACHE_DIR = str(d)
 
 
+#: the file that marks a numba cache folder as boomdyn's (pruning removes no other folder)
+NUMBA_CACHE_MARK = ".boomdyn-numba-cache"
+
+
 def _prune_numba_caches(current: Path) -> None:
+    """Remove boomdyn's numba caches of other source trees beyond the newest
+    :data:`NUMBA_CACHES_KEPT`: only folders named as a source hash and marked as boomdyn's
+    (:data:`NUMBA_CACHE_MARK`); whatever else a user keeps beside them is never touched."""
+    import re
     import shutil
 
+    ours = re.compile(r"[0-9a-f]{16}")
     try:
-        others = [p for p in current.parent.iterdir() if p.is_dir() and p != current]
+        others = [
+            p
+            for p in current.parent.iterdir()
+            if p != current
+            and ours.fullmatch(p.name)
+            and not p.is_symlink()
+            and p.is_dir()
+            and (p / NUMBA_CACHE_MARK).is_file()
+        ]
         others.sort(key=lambda p: p.stat().st_mtime, reverse=True)
     except OSError:
         return

@@ -99,9 +99,10 @@ def _record_path(path: Path) -> Path:
 
 
 def _intact(path: Path) -> bool:
-    """Whether ``path`` is the file its build installed (size, time and SHA-256 in the record
-    written after it): a truncated or replaced file is never handed to the dynamic loader, whose
-    failure on a torn ELF file is a bus error, not an exception."""
+    """Whether ``path`` is the file its build installed: its size and SHA-256 as in the record
+    written after it (the bytes are always hashed, ~2 ms: neither a truncated nor a same-size
+    corrupted file is ever handed to the dynamic loader, whose failure on a damaged ELF file is
+    a bus error or an illegal instruction, not an exception)."""
     import json
 
     try:
@@ -111,9 +112,10 @@ def _intact(path: Path) -> bool:
         return False
     if not isinstance(rec, dict) or rec.get("size") != st.st_size:
         return False
-    if rec.get("mtime_ns") != st.st_mtime_ns:  # touched since: check the bytes themselves
+    try:
         return rec.get("sha256") == hashlib.sha256(path.read_bytes()).hexdigest()
-    return True
+    except OSError:
+        return False
 
 
 def installed_identity() -> str | None:
@@ -297,16 +299,34 @@ assert all(np.array_equal(d.f[i].vector, d2.f[i].vector) for i in range(m.njoint
 """
 
 
+def _ours(f: Path) -> bool:
+    """Whether ``f`` is a shim build that boomdyn installed: named as one, with its record."""
+    import json
+    import re
+
+    suffix = re.escape(importlib.machinery.EXTENSION_SUFFIXES[0])
+    if not re.fullmatch(rf"pinshim_[0-9a-f]{{16}}{suffix}", f.name) or f.is_symlink():
+        return False
+    try:
+        rec = json.loads(_record_path(f).read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(rec, dict) and "sha256" in rec
+
+
 def prune(current: Path, keep: int = KEEP_BUILDS) -> list:
     """Remove shim builds of other identities beyond the ``keep`` newest (the record first: the
-    build is then unusable, as if never made; then the module), and temporary files older than
-    ten minutes (never a concurrent build's); returns the removed paths. An AOT kernel build
-    that used a removed shim is then not found, and is made again by the next ``--auto``."""
+    build is then unusable, as if never made; then the module), and this module's temporary
+    files older than ten minutes (never a concurrent build's); returns the removed paths. Only
+    files named and recorded as boomdyn's builds are ever removed (the folder may be a user's,
+    ``$BOOMDYN_NATIVE_DIR``). An AOT kernel build that used a removed shim is then not found,
+    and is made again by the next ``--auto``."""
+    import re
     import time
 
     builds = []
     for f in current.parent.glob("pinshim_*"):
-        if f.suffix == ".json":
+        if f.suffix == ".json" or not _ours(f):
             continue
         try:
             builds.append((f.stat().st_mtime, f))
@@ -318,9 +338,10 @@ def prune(current: Path, keep: int = KEEP_BUILDS) -> list:
         _record_path(f).unlink(missing_ok=True)
         f.unlink(missing_ok=True)
         removed.append(f)
+    temporary = re.compile(r"\.tmp-\d+-[0-9a-f]{12}-pinshim_[0-9a-f]{16}.*")
     for f in current.parent.glob(".tmp-*pinshim_*"):
         try:
-            if time.time() - f.stat().st_mtime > 600:
+            if temporary.fullmatch(f.name) and time.time() - f.lstat().st_mtime > 600:
                 f.unlink(missing_ok=True)
                 removed.append(f)
         except OSError:

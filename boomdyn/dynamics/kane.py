@@ -274,7 +274,8 @@ def load_generated(moving: bool) -> dict:
     """
     kind = "moving" if moving else "static"
     path = cache_dir() / f"kane_{kind}_{_source_hash()}.py"
-    if not path.exists():
+    src = _cached_source(path)
+    if src is None:
         if not _timings:  # one line per process, before the first derivation
             print(
                 "boomdyn: deriving the Kane model's equations in sympy (EB static and moving, "
@@ -287,12 +288,33 @@ def load_generated(moving: bool) -> dict:
         src = _generate(moving)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(src)
+        tmp.write_text(f"{src}\n{_DIGEST_MARK}{_digest(src)}\n")
         os.replace(tmp, path)
         _timings[moving] = time.perf_counter() - t0
     ns: dict = {}
-    exec(compile(path.read_text(), str(path), "exec"), ns)  # noqa: S102 - our own generated code
+    exec(compile(src, str(path), "exec"), ns)  # noqa: S102 - our own generated code, checked
     return ns
+
+
+#: the last line of a cached generated module: the SHA-256 of everything before it
+_DIGEST_MARK = "# sha256 "
+
+
+def _digest(src: str) -> str:
+    return hashlib.sha256(src.encode()).hexdigest()
+
+
+def _cached_source(path) -> str | None:
+    """The generated source cached at ``path`` if its closing digest vouches for every byte
+    before it, else None (missing, truncated, corrupted or foreign: derived again)."""
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError):
+        return None
+    body, sep, tail = text.rstrip("\n").rpartition("\n" + _DIGEST_MARK)
+    if not sep or tail != _digest(body):
+        return None
+    return body
 
 
 _timings: dict = {}

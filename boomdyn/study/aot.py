@@ -38,12 +38,14 @@ aot`` runs it unconditionally.
 from __future__ import annotations
 
 import ast
+import contextlib
 import copy
 import hashlib
 import inspect
 import json
 import os
 import pickle
+import re
 import secrets
 import subprocess
 import sys
@@ -529,13 +531,16 @@ def _install(tmp: Path, name: str, table: dict) -> Path:
         part.write_bytes(src.read_bytes())
         os.replace(part, dst)
     table = dict(table, **{k: dst.name for k, (_, dst) in files.items()})
+    table["sha256"] = {k: jit.file_digest(dst) for k, (_, dst) in files.items()}
     part = dest / f".tmp-{os.getpid()}-{secrets.token_hex(6)}-{name}.json"
     part.write_text(json.dumps(table, indent=1))
     os.replace(part, dest / f"{name}.json")  # the table last: it makes the build usable
     keep = {dst for _, dst in files.values()}
+    mine = re.compile(rf"{name}-\d+-[0-9a-f]{{12}}{re.escape(suffix)}(\..*)?")
     for old in dest.glob(f"{name}-*"):
-        try:
-            if old not in keep and time.time() - old.stat().st_mtime > 600:
+        try:  # this tree's superseded builds: named as the build names them, nothing else
+            fresh = time.time() - old.lstat().st_mtime <= 600
+            if old not in keep and mine.fullmatch(old.name) and not fresh:
                 old.unlink()
         except OSError:
             pass
@@ -547,30 +552,51 @@ def _install(tmp: Path, name: str, table: dict) -> Path:
 KEEP_BUILDS = 4
 
 
+def _table_of(t: Path) -> dict | None:
+    """The table of an AOT build that boomdyn installed at ``t`` (named as one, a JSON object
+    with its source hash and the files it names), or None: anything else is not ours."""
+    if not re.fullmatch(r"boomdyn_kernels_[0-9a-f]{16}\.json", t.name) or t.is_symlink():
+        return None
+    try:
+        table = json.loads(t.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(table, dict) or "source_hash" not in table:
+        return None
+    return table
+
+
 def prune(dest: Path, current: str, keep: int = KEEP_BUILDS) -> list:
     """Remove the builds of other source trees beyond the ``keep`` newest (by their table's
     time): the cache folder stays bounded however often the sources change. A build's table goes
-    first (the build is then unusable, as if never made), then the files it names and that
-    tree's leftovers; a process loading one at that moment falls back to the JIT. Returns the
-    removed builds' names."""
+    first (the build is then unusable, as if never made), then the files it names; a process
+    loading one at that moment falls back to the JIT. Only boomdyn's own builds (their tables
+    and the files those name) are ever removed: the folder may be a user's
+    (``$BOOMDYN_AOT_DIR``). Returns the removed builds' names."""
+    from boomdyn.base import jit
+
     tables = []
     for t in dest.glob("boomdyn_kernels_*.json"):
+        table = _table_of(t)
+        if table is None:
+            continue
         try:
-            tables.append((t.stat().st_mtime, t))
+            tables.append((t.stat().st_mtime, t, table))
         except OSError:
             pass
-    old = [t for _, t in sorted(tables, reverse=True) if t.stem != current][keep:]
-    for t in old:
+    tables.sort(key=lambda x: x[0], reverse=True)
+    old = [(t, table) for _, t, table in tables if t.stem != current][keep:]
+    for t, table in old:
         try:
             t.unlink()
         except OSError:
             continue
-        for f in dest.glob(f"{t.stem}*"):
-            try:
-                f.unlink()
-            except OSError:
-                pass
-    return [t.stem for t in old]
+        for key in (*jit.BUILD_FILES, "calls_file"):
+            name = table.get(key)
+            if isinstance(name, str) and name.startswith(t.stem + "-") and "/" not in name:
+                with contextlib.suppress(OSError):
+                    (dest / name).unlink()
+    return [t.stem for t, _ in old]
 
 
 def _shim_for(sigs: dict) -> str | None:
