@@ -22,6 +22,7 @@ JIT_TESTS := tests/test_aot.py tests/test_aero.py tests/test_integrators.py test
 
 # runtime and the viewer: what `make demo` (and a user) needs
 $(STAMP): pyproject.toml
+	@echo "make: creating $(VENV) and installing boomdyn with Pinocchio, numba and the viewer (pip; 1-3 min, ~1.5 GB)"
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[viewer,pandas]'
@@ -29,6 +30,7 @@ $(STAMP): pyproject.toml
 
 # the test tools on top (pytest, ruff, MuJoCo and PyBullet as reference engines)
 $(DEV_STAMP): $(STAMP)
+	@echo "make: installing the test tools and reference engines (pytest, ruff, MuJoCo, PyBullet, Dask; 1-2 min)"
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	touch $(DEV_STAMP)
 

@@ -26,6 +26,8 @@ import sys
 import sysconfig
 from pathlib import Path
 
+from boomdyn.base.heartbeat import heartbeat
+
 SOURCE = Path(__file__).with_name("pinshim.cpp")
 _DISABLED = bool(os.environ.get("BOOMDYN_NO_NATIVE"))
 #: the definitions Pinocchio's CMake targets give their users (pinocchioTargets.cmake): use the
@@ -235,7 +237,11 @@ def build(verbose: bool = True) -> Path:
     tmp = out.with_name(f".tmp-{os.getpid()}-{secrets.token_hex(6)}-{out.name}")
     t0 = time.perf_counter()
     try:
-        _compile(prefix, tmp)
+        with heartbeat(
+            "native: compiling the Pinocchio shim with g++",
+            "2-6 min and ~3 GB of memory on two cores; once per Pinocchio install",
+        ):
+            _compile(prefix, tmp)
         check = subprocess.run(  # in a fresh interpreter, before it is installed: it loads, and
             # its four functions give pin.forwardKinematics', aba's, computeMinverse's and rnea's
             # bits on a sample model

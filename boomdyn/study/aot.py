@@ -55,6 +55,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from boomdyn.base.heartbeat import heartbeat
+
 VALIDATION = (("fig5b", "down_0.5"), ("fig7", "with_alas"))
 
 
@@ -716,7 +718,11 @@ def main(argv=None) -> int:
         cmd = [sys.executable, "-m", "boomdyn.study.aot"]
         if not auto:
             return subprocess.run(cmd, env=env).returncode
-        p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        with heartbeat(
+            "aot: compiling and validating the numba kernels of this source tree",
+            "3-8 min on two cores; again after any edit of the sources",
+        ):
+            p = subprocess.run(cmd, env=env, capture_output=True, text=True)
         lines = p.stderr.strip().splitlines() or ["no output"]
         if p.returncode == 0:
             print(lines[-1], file=sys.stderr)
