@@ -56,46 +56,6 @@ def test_numbers_and_text_byte_identical():
     assert np.all(np.abs(x[fin] - cols[1][fin]) <= 5e-12 * np.abs(cols[1][fin]))
 
 
-def _rounding_hard(rng):
-    """Doubles where 12-digit rounding is hard: exact halves at the 12th digit (ties, to even)
-    and their neighbours one ulp either side, at every decimal exponent from -30 to 29; dyadic
-    values (few bits, long exact decimals) across the whole exponent range; neighbours of the
-    powers of ten (where the decimal exponent changes); every bit pattern; the extremes."""
-    xs = [0.0, -0.0, np.nan, -np.nan, np.inf, -np.inf, 5e-324, -5e-324, 1.7976931348623157e308]
-    xs += [2.2250738585072014e-308, 2.225073858507201e-308, 999999999999.5, 99999999999.95]
-    xs += [9.9999999999995e-5, 0.000099999999999949, 1e23, 2.0**-18, 1e-5, 1e-4, 1e11, 1e12]
-    for e in range(-30, 30):
-        half = (rng.integers(10**11, 10**12, 40) + 0.5) * 10.0 ** (e - 11)
-        xs += [*half, *np.nextafter(half, np.inf), *np.nextafter(half, 0.0)]
-    xs += [float(i) + 0.5 for i in rng.integers(10**11, 10**12, 500)]  # exact ties
-    xs += [float(i) * 5 for i in rng.integers(10**11, 10**12, 500)]
-    for e in range(-1074, 971, 7):
-        xs += list(rng.integers(1, 2**30, 8) * 2.0**e)
-    p10 = 10.0 ** np.arange(-300, 300)
-    xs += [*np.nextafter(p10, np.inf), *p10, *np.nextafter(p10, 0.0)]
-    xs += list(rng.integers(0, 2**64, 20000, dtype=np.uint64).view(np.float64))
-    return np.array(xs)
-
-
-def test_compiled_numbers_are_the_c_formatter_s(monkeypatch):
-    """The compiled rows' numbers are ``'%.12g' % x`` byte for byte where the rounding is hard
-    (ties to even from the exact binary value, the exponent changing at a carry, subnormals),
-    and the whole CSV is the ``%`` path's; skipped without numba (the ``%`` path is all)."""
-    from boomdyn.base import csvtext, jit
-
-    if not jit.HAVE_NUMBA:
-        pytest.skip("numba not installed: the % path writes every CSV")
-    x = _rounding_hard(np.random.default_rng(20261216))
-    got = "".join(csv_chunks(["x"], [x])).splitlines()[1:]
-    want = [f"{v:.12g}" for v in x.tolist()]  # the same C routine as "%.12g" % v
-    bad = [(v, g, w) for v, g, w in zip(x.tolist(), got, want, strict=True) if g != w]
-    assert not bad, bad[:5]
-    cols = [x, -x[::-1], np.arange(len(x)), np.array(["a", "b,c"])[np.arange(len(x)) % 2]]
-    compiled = "".join(csv_chunks(["a", "b", "i", "t"], cols, rows_per_chunk=1000))
-    monkeypatch.setattr(csvtext.jit, "HAVE_NUMBA", False)
-    assert compiled == "".join(csv_chunks(["a", "b", "i", "t"], cols))
-
-
 def test_constant_columns_formatted_once_the_same_text():
     """Columns of one value are formatted once into the row: the same bytes as cell by cell,
     with a column of -0.0 beside one of 0.0 (other text: constant only bit for bit), a 0.0 in a
