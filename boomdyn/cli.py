@@ -436,7 +436,10 @@ COMMANDS = {
     ),
     "run": (
         "Run a scenario (a built-in name or a FILE.toml) from the trimmed state: one CSV per "
-        "case, summary.json and plots in the output folder.",
+        "case, summary.json and plots in the output folder. A scenario file's keys are in "
+        "boomdyn/study/scenario.py: displacement_m and velocity_m_s are in S_T, x forward, y "
+        "right, z down ([0, 0, 0.3] is 0.3 m down). A CSV holds the rows every output_dt_s and "
+        "one more at each event between them (not evenly spaced).",
         [
             "boomdyn run fig5b --out out/fig5b",
             "boomdyn run my/scenario.toml --backend kane --no-plots",

@@ -353,7 +353,7 @@ def test_docs_cite_only_files_inside_the_repository():
 
 @pytest.mark.parametrize("control", [None, "station_keeping", "none"])
 def test_modes_footer_counts_the_unstable_modes_it_printed(control, capsys):
-    """"Unstable modes are explained in docs/modes.md" was printed when no mode was unstable
+    """ "Unstable modes are explained in docs/modes.md" was printed when no mode was unstable
     (the station-keeping receiver): the last line counts the UNSTABLE rows of the table."""
     argv = ["modes"] + ([] if control is None else ["--receiver-control", control])
     rc, out, err = run_cli(capsys, *argv)
@@ -384,3 +384,166 @@ def test_report_stability_paragraph_follows_the_mode():
     assert "divergence (+0.090" in stability_lines(SimpleNamespace(lateral=mode(0.09)))[0]
     text = stability_lines(SimpleNamespace(lateral=mode(-0.2)))[0]
     assert "not fully stable" not in text and "stable or neutral" in text, text
+
+
+# -- docs that disagree with behaviour (issue 24) ---------------------------------------------
+
+NUMBER_WORDS = "one two three four five six seven eight nine ten eleven twelve".split()
+
+
+def _help_texts() -> str:
+    ap = cli.build_parser()
+    return ap.format_help() + "".join(p.format_help() for p in _subparsers().values())
+
+
+def test_no_doc_hard_codes_the_number_of_scenarios(capsys):
+    """ "the six built-in scenarios" (the study ran seven): the docs and --help give no count of
+    scenarios; ``boomdyn scenarios`` and ``boomdyn study`` say it, from the packaged files."""
+    from boomdyn.study.paper import study_names
+    from boomdyn.study.scenario import builtin_names
+
+    counted = re.compile(
+        rf"\b({'|'.join(NUMBER_WORDS)}|\d+) (?:built-in |paper'?s'? |packaged |of the )*"
+        r"scenarios\b",
+        re.I,
+    )
+    texts = {
+        doc.name: doc.read_text() for doc in [ROOT / "README.md", *(ROOT / "docs").glob("*.md")]
+    }
+    texts["--help"] = _help_texts()
+    for name, text in texts.items():
+        assert not counted.search(text), f"{name}: {counted.search(text).group(0)!r}"
+    rc, out, _ = run_cli(capsys, "scenarios")
+    first = out.splitlines()[0]
+    assert rc == 0 and first.startswith(f"{len(builtin_names())} built-in scenarios"), first
+    assert f"runs {len(study_names())} of them" in first, first
+    listed = [ln.split()[0] for ln in out.splitlines()[1:] if not ln.startswith(" ")]
+    assert listed == builtin_names()
+    outside = [ln.split()[0] for ln in out.splitlines() if ln.endswith("(not in the study)")]
+    assert sorted(outside) == sorted(set(builtin_names()) - set(study_names()))
+
+
+def test_z_down_is_said_next_to_every_displacement():
+    """The sign of ``displacement_m`` (S_T, z down) is stated where the key is written."""
+    from boomdyn.study import scenario
+
+    doc = scenario.__doc__
+    line = next(ln for ln in doc.splitlines() if "displacement_m =" in ln)
+    nxt = doc.splitlines()[doc.splitlines().index(line) + 1]
+    assert "z DOWN" in line + nxt or "z down" in line + nxt, line
+    for ln in (ROOT / "README.md").read_text().splitlines():
+        if re.match(r"\s*displacement(_z)?_m\s*=", ln):
+            assert "down" in ln, ln
+    run_help = _subparsers()["run"].format_help()
+    assert "z down" in " ".join(run_help.split())
+    # the example that called fig7 "0.3 m down": fig7 is 0.1 m up (z = -0.1), 0.1 m/s right
+    fig7 = scenario.load_scenario("fig7").cases[0]
+    assert tuple(fig7.displacement) == (0.0, 0.0, -0.1) and tuple(fig7.velocity) == (0.0, 0.1, 0.0)
+    ex = (ROOT / "docs" / "examples" / "user_controller.py").read_text()
+    assert "0.3 m down" not in ex and "0.1 m up" in ex and "0.1 m/s right" in ex
+
+
+def _python_sources() -> list:
+    """(name, code) of the Python the docs give: README and docs/*.md python blocks, and the
+    docs/examples scripts."""
+    out = []
+    for doc in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for k, block in enumerate(
+            re.findall(r"^```python\n(.*?)^```", doc.read_text(), flags=re.M | re.S)
+        ):
+            out.append((f"{doc.name} block {k}", block))
+    for ex in sorted((ROOT / "docs" / "examples").glob("*.py")):
+        out.append((ex.name, ex.read_text()))
+    return out
+
+
+def test_the_public_api_is_spelled_one_way_in_the_docs():
+    """README and the examples called the same functions three ways (``disturbed_state``
+    imported from boomdyn.sim.disturbance or ``boomdyn.disturbed_state``, on ``system.model``
+    or ``system.model.geometry``, positional or keyword; ``simulate(system.plant, ...)`` and
+    ``simulate(system, ...)``; ``trim`` with and without ``raise_on_failure``): one spelling."""
+    import ast
+
+    first_arg = dict(
+        trim="system", simulate="system", linearize="system", disturbed_state="system.model"
+    )
+    seen = dict.fromkeys(first_arg, 0)
+    for name, code in _python_sources():
+        tree = ast.parse(code)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("boomdyn"):
+                imported = {a.name for a in node.names} & set(first_arg)
+                assert not imported, f"{name}: from {node.module} import {imported}"
+            if not isinstance(node, ast.Call):
+                continue
+            f = node.func
+            if not (isinstance(f, ast.Attribute) and f.attr in first_arg):
+                continue
+            if not (isinstance(f.value, ast.Name) and f.value.id == "boomdyn"):
+                continue
+            call = ast.unparse(node)
+            seen[f.attr] += 1
+            assert node.args and ast.unparse(node.args[0]) == first_arg[f.attr], f"{name}: {call}"
+            kws = {k.arg: ast.unparse(k.value) for k in node.keywords}
+            if f.attr == "trim":
+                assert kws.get("raise_on_failure") == "True", f"{name}: {call}"
+            if f.attr == "disturbed_state":
+                assert len(node.args) == 2 and "dp_T" in kws, f"{name}: {call}"
+            if f.attr == "linearize":
+                assert len(node.args) >= 3, f"{name}: {call} (say the EB state)"
+            if f.attr == "simulate":
+                assert {"inputs", "envelope"} <= set(kws), f"{name}: {call}"
+    assert all(seen.values()), seen
+
+
+def test_event_rows_are_flagged_and_documented():
+    """A run's rows are the output grid plus one row per event between grid times (an RMS over
+    every row weights them): ``on_grid()`` and the DataFrame's ``on_grid`` column give the
+    evenly spaced rows; the scenario docs, the README and to_dataframe's docstring say so."""
+    import numpy as np
+
+    import boomdyn
+
+    system = boomdyn.System.build()
+    tr = boomdyn.trim(system, raise_on_failure=True)
+    y0 = boomdyn.disturbed_state(system.model, tr.q, dp_T=(0.0, 0.0, 0.3))
+    r = boomdyn.simulate(
+        system,
+        y0,
+        5.0,
+        inputs=tr.inputs,
+        envelope=system.config.envelope,
+        options=boomdyn.SimOptions(output_dt=0.02),
+    )
+    on = r.on_grid()
+    assert (~on).sum() >= 3  # the telescope switches in this case
+    np.testing.assert_allclose(np.diff(r.t[on]), 0.02, rtol=0, atol=1e-12)
+    assert set(r.t[~on]) <= {e.t for e in r.events}
+    pd = pytest.importorskip("pandas")
+    df = r.to_dataframe()
+    assert df["on_grid"].dtype == bool and isinstance(df, pd.DataFrame)
+    assert (df["on_grid"].to_numpy() == on).all()
+    assert len(df[df.on_grid]) == int(round(5.0 / 0.02)) + 1
+    from boomdyn.study import scenario
+
+    for text in (scenario.__doc__, (ROOT / "README.md").read_text(), r.to_dataframe.__doc__):
+        flat = " ".join(text.split())
+        assert "on_grid" in flat and "RMS" in flat, text[:200]
+
+
+def test_every_public_callable_has_a_docstring():
+    """``boomdyn.run_scenario`` had none: every public name that is called says what it does;
+    run_scenario (numpy style) its parameters and what it returns."""
+    import inspect
+
+    import boomdyn
+
+    missing = [
+        n
+        for n in boomdyn.__all__
+        if callable(getattr(boomdyn, n)) and not (inspect.getdoc(getattr(boomdyn, n)) or "")
+    ]
+    assert not missing, missing
+    doc = inspect.getdoc(boomdyn.run_scenario)
+    for section in ("Parameters", "Returns", "progress", "ScenarioRun"):
+        assert section in doc, section

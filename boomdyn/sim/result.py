@@ -69,10 +69,42 @@ class SimResult:
         """Time history of coordinate ``name`` (e.g. "theta") [rad or m]."""
         return self.q[:, COORDINATES.index(name)]
 
+    def on_grid(self, output_dt: float | None = None) -> np.ndarray:
+        """Which rows are on the uniform output grid ``k * output_dt`` (bool, (n,)).
+
+        The rows are the grid samples plus one row at the instant of each event that falls
+        between grid times (EB switch, reversal, disconnect; a sampled controller's time is on
+        its own grid), so the spacing is not uniform: an RMS, mean or spectrum over all rows
+        weights the event rows. ``r.t[r.on_grid()]`` (or the DataFrame's ``on_grid`` column)
+        selects the uniform rows.
+
+        Parameters
+        ----------
+        output_dt : float, optional
+            The grid step [s]; default: the run's (``extra["output_dt_s"]``, set by
+            :func:`boomdyn.simulate`).
+
+        Returns
+        -------
+        numpy.ndarray
+            True for the rows at ``k * output_dt``.
+        """
+        dt = self.extra.get("output_dt_s") if output_dt is None else output_dt
+        if dt is None:
+            raise ValueError("the output grid step is not known: pass output_dt [s]")
+        k = np.round(self.t / dt)
+        return np.abs(k * dt - self.t) <= 1e-9 * max(1.0, float(np.max(np.abs(self.t), initial=0)))
+
     def to_dataframe(self):
-        """The run as a :class:`pandas.DataFrame` indexed by ``t_s``: the CSV's columns (SI,
-        angles in degrees, unit in each name) plus every control channel and controller state.
-        Needs pandas (``pip install 'boomdyn[pandas]'``)."""
+        """The run as a :class:`pandas.DataFrame` indexed by ``t_s``.
+
+        Columns: the CSV's (SI, angles in degrees, unit in each name), every control channel and
+        controller state, and ``on_grid`` (bool): True for the rows of the uniform output grid,
+        False for the extra rows at event instants (an EB switch, a reversal, a disconnect
+        between two grid times). An RMS, a mean or a spectrum over every row weights those
+        event rows and treats the spacing as uniform, which it is not: take ``df[df.on_grid]``
+        for uniform rows. Needs pandas (``pip install 'boomdyn[pandas]'``).
+        """
         try:
             import pandas as pd
         except ImportError as exc:
@@ -89,6 +121,8 @@ class SimResult:
         for name, x in self.controller_states.items():
             for k in range(x.shape[1]):
                 df[f"{name}_x{k}"] = x[:, k]
+        if "output_dt_s" in self.extra:
+            df["on_grid"] = self.on_grid()
         return df
 
     def switches(self) -> list:

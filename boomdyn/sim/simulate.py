@@ -292,6 +292,7 @@ def simulate(
     res = run.result()
     res.extra["untrimmed"] = untrimmed
     res.extra["no_envelope"] = envelope is None
+    res.extra["output_dt_s"] = float(options.output_dt)  # SimResult.on_grid: the uniform rows
     return res
 
 

@@ -161,6 +161,36 @@ def _failed(res: SimResult, reason: str) -> SimResult:
 def run_scenario(
     system: System, scenario: Scenario, tr: TrimResult | None = None, *, progress=None, **kw
 ) -> ScenarioRun:
+    """Run every case of a scenario from the trimmed state, in the scenario's order.
+
+    Parameters
+    ----------
+    system : boomdyn.System
+        The system (parameters, model, aerodynamics).
+    scenario : boomdyn.study.scenario.Scenario
+        The cases and their horizon and output step (:func:`boomdyn.load_scenario`: a built-in
+        name or a TOML file).
+    tr : boomdyn.analysis.trim.TrimResult, optional
+        The trim to start from; default: ``boomdyn.trim(system, raise_on_failure=True)``. A case
+        in the tanker's wake starts from a trim in the wake, made here once.
+    progress : callable, optional
+        ``progress(scenario, k, case_run)`` after case ``k`` (0-based) has finished.
+    **kw
+        Passed to :func:`run_case`: ``alas`` (a rule base for the cases with ``alas = true``),
+        ``wind`` (extra wind sources), ``rtol``, ``atol``, ``live`` (a progress callback of the
+        integration).
+
+    Returns
+    -------
+    ScenarioRun
+        The trim(s) and one :class:`CaseRun` per case (``.result(name)``: its
+        :class:`~boomdyn.sim.result.SimResult`, with the status, events and samples).
+
+    Raises
+    ------
+    boomdyn.base.errors.TrimError
+        If no trim is given and the system does not trim.
+    """
     tr = tr or trim(system, raise_on_failure=True)
     out = ScenarioRun(scenario=scenario, trim=tr)
     if any(c.environment.wake for c in scenario.cases):

@@ -7,14 +7,18 @@ A scenario TOML file::
                                          #   text in every plot and page ($ is a dollar sign)
     horizon_s = 20.0                     # required: simulated time [s], 0.01 <= h <= 3600
     output_dt_s = 0.02                   # optional, default 0.02: sampling of the results [s]
+                                         #   (plus one row per event between samples, below)
     plot = ["fx_N", "fy_N", "fz_N"]      # optional: CSV columns to plot, each once (default
                                          #   fx, fy, fz)
 
     [[cases]]
     name = "down_0.5"                    # required, unique
     eb_mode = "switching"                # optional: switching (default) | static | moving
-    displacement_m = [0.0, 0.0, 0.5]     # optional: receiver CG displacement in S_T [m]
-    velocity_m_s = [0.0, 0.0, 0.0]       # optional: receiver CG velocity in S_T [m/s]
+    displacement_m = [0.0, 0.0, 0.5]     # optional: receiver CG displacement in S_T [m]:
+                                         #   x forward, y right, z DOWN (0.5 = 0.5 m down;
+                                         #   [0, 0, -0.1] is 0.1 m up)
+    velocity_m_s = [0.0, 0.0, 0.0]       # optional: receiver CG velocity in S_T [m/s], the
+                                         #   same axes ([0, 0.1, 0] = 0.1 m/s right)
     thrust_change = 0.0                  # optional: fraction of trim thrust, -0.5 ... 0.5
     alas = false                         # optional: run the fuzzy ALAS
     boom_elevator_deg = 0.0              # optional: boom elevator step from trim [deg]
@@ -27,6 +31,18 @@ A scenario TOML file::
 
 Optional keys take the defaults written here (and only here). Anything else, a wrong type, a
 non-finite or out-of-range value fails at load time with one line naming the file and the key.
+
+Each case's CSV (``boomdyn run``; columns ``SimResult.CSV_COLUMNS``: ``t_s``, the coordinates,
+the generalized speeds, the nozzle loads, F12x, the EB state, the boom surfaces and the receiver's
+position, units in the names) holds the samples ``k * output_dt_s`` **and one extra row at the
+instant of each event that falls between two of them** (an EB switch or reversal, a disconnect):
+its rows are not uniformly spaced. An RMS, a mean or a spectrum taken over every row weights the
+event rows (a stick-slip case has tens of them) and assumes a spacing the file does not have;
+for uniform rows keep those whose ``t_s`` is a multiple of ``output_dt_s`` (in Python,
+``SimResult.on_grid()``, or the ``on_grid`` column of ``SimResult.to_dataframe()``). The RMS
+values boomdyn itself writes (``summary.json``, ``sweep.csv``, a campaign's ``cases.parquet``)
+are taken over every row, event rows included: on the paper's cases they differ from the RMS of
+the uniform rows by 3 % at most (fig7 with the ALAS), below 0.5 % in most.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ lin = boomdyn.linearize(system, tr, "static")  # A matrix and modes about the tr
 slow = min((m for m in lin.modes if abs(m.eigenvalue) > 1e-6), key=lambda m: abs(m.eigenvalue))
 print(f"{lin.label}: {len(lin.modes)} modes; slowest {slow.eigenvalue:.3f} 1/s ({slow.dominant})")
 
-y0 = boomdyn.disturbed_state(system.model.geometry, tr.q, dp_T=(0.0, 0.0, 0.3))
+y0 = boomdyn.disturbed_state(system.model, tr.q, dp_T=(0.0, 0.0, 0.3))
 r = boomdyn.simulate(system, y0, 10.0, inputs=tr.inputs, envelope=system.config.envelope)
 print(
     f"simulate: {r.status}, {len(r.t)} samples, peak |fz| {abs(r.nozzle_load_B[:, 2]).max():.0f} N"

@@ -1,6 +1,7 @@
 """A user-written controller: a PD law on the nozzle loads driving the boom surfaces' rates, run
-with ``boomdyn.simulate`` on the paper's fig7 case (receiver displaced 0.3 m down) and compared
-with the fuzzy ALAS (paper section 3.3) and with no boom control.
+with ``boomdyn.simulate`` on the paper's fig7 case (receiver 0.1 m up and moving 0.1 m/s right,
+paper section 3.3) and compared with the fuzzy ALAS and with no boom control. The RMS is taken
+over the evenly spaced rows only (``r.on_grid()``: the rows at event instants left out).
 
 What it shows (measured): the proportional law alone alleviates the loads about as well as the
 fuzzy ALAS (both command a surface rate from the load); a derivative term on the sampled loads
@@ -49,9 +50,13 @@ class LoadPD:
 def main():
     system = boomdyn.System.build()
     tr = boomdyn.trim(system, raise_on_failure=True)
-    case = boomdyn.load_scenario("fig7").cases[0]  # the displacement of the paper's fig7
+    case = boomdyn.load_scenario("fig7").cases[0]  # the paper's fig7: 0.1 m up, 0.1 m/s right
     y0 = boomdyn.disturbed_state(
-        system.model, tr.q, case.displacement, case.velocity, case.velocity_convention
+        system.model,
+        tr.q,
+        dp_T=case.displacement,
+        dv_T=case.velocity,
+        convention=case.velocity_convention,
     )
     sas = boomdyn.ReceiverAugmentation.from_config(system.config.augmentation, tr.alpha)
     ba = system.config.boom_aero
@@ -73,9 +78,9 @@ def main():
             envelope=system.config.envelope,
             controllers=controllers,
         )
-        fz = r.nozzle_load_B[:, 2]
+        fz = r.nozzle_load_B[r.on_grid(), 2]  # the uniform rows: no extra rows at events
         rms[label] = math.sqrt(float(np.mean(fz**2)))
-        late = float(np.max(np.abs(fz[r.t > 1.0])))
+        late = float(np.max(np.abs(r.nozzle_load_B[r.t > 1.0, 2])))
         print(f"{label:16s} {r.status:10s} {rms[label]:9.0f} {late:19.0f}")
     assert rms["user P"] < 0.5 * rms["no boom control"], "the P law should alleviate the load"
 
