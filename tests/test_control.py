@@ -209,7 +209,9 @@ def test_pilot_crossover_and_stability(system, tr, report):
 def test_design_script_writes_the_document(tmp_path, report):
     """The script writes the margins it computed (same design: deterministic)."""
     out = tmp_path / "control.md"
-    assert design.main(["--out", str(out)]) == 0
+    from boomdyn.control import design_doc
+
+    assert design_doc.main(["--out", str(out)]) == 0
     text = out.read_text()
     assert "**met**" in text and "McRuer" in text
     for c in report.checks:

@@ -32,6 +32,8 @@ import sys
 import types
 from pathlib import Path
 
+from boomdyn.base.cache import cache_dir
+
 _NO_NUMBA = bool(os.environ.get("BOOMDYN_NO_NUMBA"))
 _NO_AOT = _NO_NUMBA or bool(os.environ.get("BOOMDYN_NO_AOT"))
 
@@ -48,15 +50,6 @@ def kernel_key(fn) -> str:
 
 def export_name(key: str) -> str:
     return key.replace(".", "_").replace(":", "__")
-
-
-def cache_dir() -> Path:
-    """Folder of the AOT builds: ``$BOOMDYN_AOT_DIR``, else ``$XDG_CACHE_HOME/boomdyn``, else
-    ``~/.cache/boomdyn``."""
-    if os.environ.get("BOOMDYN_AOT_DIR"):
-        return Path(os.environ["BOOMDYN_AOT_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "boomdyn"
 
 
 def _numba_version_bytes() -> bytes:

@@ -9,7 +9,7 @@ same library code as ``pin.aba`` & co., the same bits.
 
 The build (``python -m boomdyn.base.native``, run by ``make venv``, ``make test``, ``make
 demo``, ``make bench`` before the kernel build; ~100 s of g++) goes to the AOT cache folder
-(:func:`boomdyn.base.jit.cache_dir`, or ``$BOOMDYN_NATIVE_DIR``) under a name made of its
+(:func:`boomdyn.base.cache.cache_dir`, or ``$BOOMDYN_NATIVE_DIR``) under a name made of its
 identity: the SHA-256 of ``pinshim.cpp``, the Python ABI and the size and time of the Pinocchio
 and boost.python libraries it links (a reinstalled or upgraded Pinocchio makes another
 identity: a stale build is never loaded). Without a build (no compiler, no Eigen headers,
@@ -26,6 +26,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
+from boomdyn.base.cache import cache_dir
 from boomdyn.base.heartbeat import heartbeat
 
 SOURCE = Path(__file__).with_name("pinshim.cpp")
@@ -87,8 +88,6 @@ def shim_dir() -> Path:
     """Folder of the shim builds: ``$BOOMDYN_NATIVE_DIR``, else the AOT cache folder."""
     if os.environ.get("BOOMDYN_NATIVE_DIR"):
         return Path(os.environ["BOOMDYN_NATIVE_DIR"])
-    from boomdyn.base.jit import cache_dir
-
     return cache_dir()
 
 

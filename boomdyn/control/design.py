@@ -11,8 +11,8 @@ Checks (the acceptance of issue 15): every closed-loop mode at trim, EB static a
 stable with damping >= 0.15; loop margins (``control.stability_margins``) at each actuator input
 with the loop broken there and the others closed, gain margin >= 6 dB and phase >= 45 deg.
 
-``python -m boomdyn.control.design [--out docs/control.md]`` computes gains, modes and margins and
-writes the document's numbers (none is typed in).
+``python -m boomdyn.control.design_doc [--out docs/control.md]`` computes gains, modes and margins
+and writes the document's numbers (none is typed in).
 """
 
 from __future__ import annotations
@@ -412,29 +412,3 @@ def design_report(system: System, tr: TrimResult) -> DesignReport:
     for st in ("static", "moving"):
         pd[st] = axis_damping(closed_loop_A(system, tr, st, "sas", pl), pl)
     return DesignReport(trim=tr, station_keeping=sk, checks=checks, pilot=pl, pilot_damping=pd)
-
-
-def main(argv=None) -> int:
-    """``python -m boomdyn.control.design [--out FILE]``: write docs/control.md."""
-    import argparse
-    from pathlib import Path
-
-    from boomdyn.analysis.trim import trim
-    from boomdyn.base.io import atomic_write_text
-    from boomdyn.control.design_doc import render
-
-    ap = argparse.ArgumentParser(prog="python -m boomdyn.control.design")
-    ap.add_argument("--out", default="docs/control.md", help="document to write")
-    args = ap.parse_args(argv)
-    system = System.build()
-    rep = design_report(system, trim(system, raise_on_failure=True))
-    atomic_write_text(Path(args.out), render(system, rep))
-    bad = rep.acceptance()
-    for b in bad:
-        print(f"boomdyn.control.design: acceptance not met: {b}")
-    print(f"wrote {args.out}")
-    return 1 if bad else 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

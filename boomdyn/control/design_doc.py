@@ -1,11 +1,23 @@
 """``docs/control.md`` from a :class:`boomdyn.control.design.DesignReport`: the prose is fixed,
-every number is the design's (written by ``python -m boomdyn.control.design``)."""
+every number is the design's (written by ``python -m boomdyn.control.design_doc``)."""
 
 from __future__ import annotations
 
 import math
 
+from boomdyn.control import design
 from boomdyn.control.actuators import RECEIVER_CHANNELS, STATE_NAMES
+from boomdyn.control.design import (
+    BRYSON,
+    BRYSON_INPUT,
+    BRYSON_RATE,
+    MIN_DAMPING,
+    MIN_GAIN_MARGIN_DB,
+    MIN_PHASE_MARGIN_DEG,
+    PILOT_LEADS,
+    PILOT_MIN_DAMPING,
+    PILOT_REGRESSION,
+)
 
 DEG = math.pi / 180.0
 
@@ -41,14 +53,6 @@ def _gain_table(sk) -> list:
 
 
 def _section_station_keeping(rep) -> list:
-    from boomdyn.control.design import (
-        BRYSON,
-        BRYSON_INPUT,
-        BRYSON_RATE,
-        MIN_DAMPING,
-        MIN_GAIN_MARGIN_DB,
-        MIN_PHASE_MARGIN_DEG,
-    )
 
     w = [
         f"{k} {v / DEG:.3g} deg" if k.endswith("rad") else f"{k} {v:.3g} m"
@@ -101,7 +105,6 @@ def _section_station_keeping(rep) -> list:
 
 
 def _section_pilot(system, rep) -> list:
-    from boomdyn.control.design import PILOT_LEADS, PILOT_MIN_DAMPING, PILOT_REGRESSION
 
     p, pl = system.config.pilot, rep.pilot
     g = pl.gains
@@ -165,7 +168,7 @@ def render(system, rep) -> str:
     lines = [
         "# Receiver flight control",
         "",
-        "Written by `python -m boomdyn.control.design` (every number below is computed there; "
+        "Written by `python -m boomdyn.control.design_doc` (every number below is computed there; "
         "rerun it after a change). Reference configuration, trim: theta "
         f"{tr.q[1] / DEG:.2f} deg, l {tr.q[2]:.3f} m, F12x {tr.f12x:.0f} N.",
         "",
@@ -188,7 +191,7 @@ def render(system, rep) -> str:
         "## Reproduce",
         "",
         "```",
-        "python -m boomdyn.control.design          # this file",
+        "python -m boomdyn.control.design_doc      # this file",
         "boomdyn modes --receiver-control station_keeping",
         "boomdyn linearize --receiver-control pilot --eb-state moving --json",
         "boomdyn linearize --bode bode.png           # nozzle loads / boom surfaces",
@@ -196,3 +199,29 @@ def render(system, rep) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    """``python -m boomdyn.control.design_doc [--out FILE]``: write docs/control.md."""
+    import argparse
+    from pathlib import Path
+
+    from boomdyn.analysis.trim import trim
+    from boomdyn.base.io import atomic_write_text
+    from boomdyn.sim.system import System
+
+    ap = argparse.ArgumentParser(prog="python -m boomdyn.control.design_doc")
+    ap.add_argument("--out", default="docs/control.md", help="document to write")
+    args = ap.parse_args(argv)
+    system = System.build()
+    rep = design.design_report(system, trim(system, raise_on_failure=True))
+    atomic_write_text(Path(args.out), render(system, rep))
+    bad = rep.acceptance()
+    for b in bad:
+        print(f"boomdyn.control.design_doc: acceptance not met: {b}")
+    print(f"wrote {args.out}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -304,3 +304,34 @@ def _loads_at_samples(plant, t, Y, modes, controls, inputs):
         p[k] = receiver_pose_T(Y[k, :6], g.p_TP_T, g.L_FB, g.p_NR_R)[0]
     plant.calls = calls  # post-processing is not integration work
     return nl, f12x, p
+
+
+_DEG = math.pi / 180.0
+
+
+def column(r: SimResult, name: str) -> np.ndarray:
+    """The column ``name`` of the result CSV of ``r`` (e.g. ``"theta_deg"``, ``"fz_N"``,
+    ``"u3"``), in the CSV's units; KeyError for a name the CSV does not hold."""
+    if name == "t_s":
+        return r.t
+    for i, c in enumerate(COORDINATES):
+        if name == f"{c}_deg":
+            return r.q[:, i] / _DEG
+    table = {
+        "l_m": r.q[:, 2],
+        "fx_N": r.nozzle_load_B[:, 0],
+        "fy_N": r.nozzle_load_B[:, 1],
+        "fz_N": r.nozzle_load_B[:, 2],
+        "f12x_N": r.f12x,
+        "elevator_deg": r.elevator / _DEG,
+        "rudder_deg": r.rudder / _DEG,
+        "x_R_m": r.p_TR_T[:, 0],
+        "y_R_m": r.p_TR_T[:, 1],
+        "z_R_m": r.p_TR_T[:, 2],
+    }
+    if name in table:
+        return table[name]
+    k = int(name[1]) - 1 if name.startswith("u") and name[1].isdigit() else None
+    if k is not None:
+        return r.u[:, k]
+    raise KeyError(name)

@@ -109,7 +109,7 @@ class FigureData:
 
 def figure_data(srun) -> FigureData:
     """The :class:`FigureData` of a :class:`~boomdyn.study.runner.ScenarioRun`."""
-    from boomdyn.study.runner import column
+    from boomdyn.sim.result import column
 
     plot = tuple(srun.scenario.plot)
     cases = tuple(

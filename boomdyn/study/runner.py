@@ -284,35 +284,6 @@ def case_summary(run: CaseRun) -> dict:
     )
 
 
-def column(r: SimResult, name: str) -> np.ndarray:
-    """A CSV column of a result, in the CSV's units."""
-    from boomdyn.dynamics.kinematics import COORDINATES
-
-    if name == "t_s":
-        return r.t
-    for i, c in enumerate(COORDINATES):
-        if name == f"{c}_deg":
-            return r.q[:, i] / DEG
-    table = {
-        "l_m": r.q[:, 2],
-        "fx_N": r.nozzle_load_B[:, 0],
-        "fy_N": r.nozzle_load_B[:, 1],
-        "fz_N": r.nozzle_load_B[:, 2],
-        "f12x_N": r.f12x,
-        "elevator_deg": r.elevator / DEG,
-        "rudder_deg": r.rudder / DEG,
-        "x_R_m": r.p_TR_T[:, 0],
-        "y_R_m": r.p_TR_T[:, 1],
-        "z_R_m": r.p_TR_T[:, 2],
-    }
-    if name in table:
-        return table[name]
-    k = int(name[1]) - 1 if name.startswith("u") and name[1].isdigit() else None
-    if k is not None:
-        return r.u[:, k]
-    raise KeyError(name)
-
-
 def scenario_files(scenario: Scenario, plots: bool = True, fmt: str = "png") -> list:
     """The names of the files :func:`write_scenario` (with :func:`write_case`) writes for
     ``scenario``: what a writer claims ahead (:meth:`~boomdyn.base.io.OutputFolder.claim_ahead`)."""
