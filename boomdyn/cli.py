@@ -9,10 +9,13 @@ written. ``boomdyn`` alone prints the help and exits 0.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
+import signal
 import sys
 import textwrap
+import threading
 from pathlib import Path
 
 # one BLAS thread: boomdyn's matrices are 12 x 12 at most (OpenBLAS stays single-threaded on
@@ -687,6 +690,28 @@ def main(argv=None) -> int:
     if args.command is None:  # bare ``boomdyn``: the help, not an error
         ap.print_help()
         return 0
+    with _signal_handlers_kept():
+        return _run(args)
+
+
+@contextlib.contextmanager
+def _signal_handlers_kept():
+    """The process's SIGTERM and SIGINT handlers as they were, after a command (which may
+    install its own): a command called in-process leaves none of its handlers behind."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for s, h in saved.items():
+            if h is not None:  # None: set from outside Python; nothing of ours to restore
+                signal.signal(s, h)
+
+
+def _run(args) -> int:
+    """Run the parsed command; each kind of failure is one line and its exit status."""
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # ``boomdyn modes | head``: the reader left, not an error of ours

@@ -11,7 +11,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 import tomllib
 from dataclasses import fields
 
@@ -511,16 +510,15 @@ def test_unreadable_input_exits_2(tmp_path, monkeypatch, capfd):
     _assert_one_line_exit_2(rc, capfd.readouterr().err, "Permission denied", str(f))
 
 
-def test_grid_count_refused_before_values(tmp_path):
+def test_grid_count_refused_before_values(tmp_path, python_calls):
     """A 10^6-value axis is refused by its count before any value is validated (class 15)."""
     from boomdyn.study.sweep import parse_sweep
 
     d = tomllib.loads(SWEEP)
     d["grid"]["displacement_z_m"] = [0.0] * 1_000_000
-    t0 = time.perf_counter()
-    with pytest.raises(ConfigError, match="1000000 cases"):
-        parse_sweep(d, "s.toml")
-    assert time.perf_counter() - t0 < 0.2  # validating each value took 12.7 s before
+    raised, calls = python_calls(parse_sweep, d, "s.toml")
+    assert isinstance(raised, ConfigError) and "1000000 cases" in str(raised)
+    assert calls < 5000  # no value validated (validating each took 12.7 s once)
 
 
 # ------------------------------------------------------------------ class 1: model cross-check
@@ -703,7 +701,7 @@ def test_in_range_parameters_never_reach_the_catch_all():
     assert sum(outcomes.values()) >= 140 and outcomes.get("trimmed", 0) >= 70, outcomes
 
 
-def test_prescan_keeps_valid_toml_and_is_linear():
+def test_prescan_keeps_valid_toml_and_is_linear(python_calls):
     """The pre-parse scan passes every packaged file and legal TOML with dots and brackets in
     strings, comments, numbers and inline tables; a 100 000-part dotted key (a 200 kB line that
     needed tens of GB in the parser) is refused at once."""
@@ -722,9 +720,10 @@ def test_prescan_keeps_valid_toml_and_is_linear():
     )
     prescan_toml(legal, "legal.toml")
     assert tomllib.loads(legal)["z"]["a"]["q.q.q.q.q.q.q.q.q.q.q.q.q.q.q.q.q.q"] == 2
-    t0 = time.perf_counter()
-    with pytest.raises(ConfigError, match="dotted key"):
-        prescan_toml("a" + ".b" * 100_000 + " = 1\n", "d.toml")
-    with pytest.raises(ConfigError, match="nested more than"):
-        prescan_toml("a = " + "[" * 100_000 + "]" * 100_000, "d.toml")
-    assert time.perf_counter() - t0 < 0.5
+    for text, why in (
+        ("a" + ".b" * 100_000 + " = 1\n", "dotted key"),
+        ("a = " + "[" * 100_000 + "]" * 100_000, "nested more than"),
+    ):
+        raised, calls = python_calls(prescan_toml, text, "d.toml")
+        assert isinstance(raised, ConfigError) and why in str(raised)
+        assert calls < 5000  # refused early: the scan stops at the limit, not at the end

@@ -4,7 +4,6 @@ plain-text titles."""
 import struct
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -79,14 +78,13 @@ def test_math_title_is_plain_text(system_trim, tmp_path):
         save_figure(fig, tmp_path / f"f.{fmt}", fmt)  # mathtext would raise here
 
 
-def test_title_bounded():
+def test_title_bounded(python_calls):
     """A 1 MB title is refused at validation, at once (before any run or file)."""
     from boomdyn.base.errors import ConfigError
 
-    t0 = time.perf_counter()
-    with pytest.raises(ConfigError, match="at most 200"):
-        _scenario(title="x" * 1_000_000)
-    assert time.perf_counter() - t0 < 1.0
+    raised, calls = python_calls(_scenario, title="x" * 1_000_000)
+    assert isinstance(raised, ConfigError) and "at most 200" in str(raised)
+    assert calls < 5000  # refused by its length, before any per-character work
     _scenario(title="y" * 200)  # the bound itself is fine
 
 
