@@ -13,7 +13,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from boomdyn.analysis.linearize import CHANNELS, OUTPUTS, inputs_of, linearize, trim_channels
+from boomdyn.analysis.linearize import CHANNELS, OUTPUTS, inputs_of, linearize_loop, trim_channels
 from boomdyn.analysis.modes import coupled_state_function, linearize_coupled
 from boomdyn.analysis.trim import trim
 from boomdyn.base.errors import ConfigError
@@ -40,7 +40,7 @@ def report(system, tr):
 
 @pytest.mark.parametrize("eb_state", ["static", "moving"])
 def test_eig_A_contains_the_printed_modes(system, tr, eb_state):
-    lm = linearize(system, tr, eb_state, "sas")
+    lm = linearize_loop(system, tr, eb_state, "sas")
     ev = np.linalg.eigvals(lm.A)
     for m in linearize_coupled(system, tr, eb_state).modes:
         assert np.min(np.abs(ev - m.eigenvalue)) <= 1e-9 * max(1.0, abs(m.eigenvalue))
@@ -72,7 +72,7 @@ def test_boom_elevator_step_matches_the_nonlinear_simulation(system, tr):
 
     from boomdyn.sim.simulate import SimOptions, simulate
 
-    lm = linearize(system, tr, "static", "sas")
+    lm = linearize_loop(system, tr, "static", "sas")
     du = 0.01 * tr.inputs.boom_elevator
     t = np.linspace(0.0, 5.0, 501)
     U = np.zeros((6, len(t)))
@@ -104,7 +104,7 @@ def test_moving_linear_model_matches_the_sliding_model(system, tr):
     from scipy.integrate import solve_ivp
 
     sf = coupled_state_function(system, tr, "moving")
-    lm = linearize(system, tr, "moving", "sas")
+    lm = linearize_loop(system, tr, "moving", "sas")
     u = trim_channels(tr)
     u[0] *= 1.01
     inp = inputs_of(u, tr.alpha)
@@ -131,7 +131,7 @@ def test_controller_closes_the_designed_loop(system, tr, eb_state):
     sk = design.station_keeping(system, tr)
     dm = design.design_model(system, tr, eb_state)
     ev_design = np.linalg.eigvals(dm.A - dm.B @ design.gain_for(sk, eb_state))
-    ev = np.linalg.eigvals(linearize(system, tr, eb_state, "none", controller=sk).A)
+    ev = np.linalg.eigvals(linearize_loop(system, tr, eb_state, "none", controller=sk).A)
     assert len(ev) == len(ev_design)
     for e in ev_design:
         assert np.min(np.abs(ev - e)) <= 1e-6 * max(1.0, abs(e))
@@ -202,7 +202,7 @@ def test_pilot_crossover_and_stability(system, tr, report):
     assert abs(pl.gains.k_roll * (1 + 1j * wc * pl.gains.lead_roll) * G) == pytest.approx(1.0)
     for st in ("static", "moving"):
         assert min(report.pilot_damping[st].values()) >= design.PILOT_MIN_DAMPING
-        lm = linearize(system, tr, st, "sas", controller=pl)
+        lm = linearize_loop(system, tr, st, "sas", controller=pl)
         assert np.max(np.linalg.eigvals(lm.A).real) < 0
 
 

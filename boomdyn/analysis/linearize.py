@@ -243,14 +243,17 @@ def _outputs(y, out, g, p_trim):
     ]
 
 
-def linearize(
+def linearize_loop(
     system: System,
     trim: TrimResult | None = None,
     eb_state: str = "static",
     receiver_control: str = "sas",
     controller: ContinuousController | None = None,
 ) -> LinearModel:
-    """Linearize the coupled system about ``trim``.
+    """Linearize the coupled system about ``trim`` with the built-in augmentation on
+    (``"sas"``) or off (``"none"``) and ``controller``'s loop closed: the building block of the
+    public :func:`boomdyn.linearize` (:func:`boomdyn.control.receiver_control.linearize`), which
+    resolves every receiver-control mode to these two and a controller.
 
     Parameters
     ----------
@@ -316,4 +319,4 @@ def closed_loop_A(
     return _jacobians(F, z0, u0, with_io=False)[0]
 
 
-__all__ = ["CHANNELS", "OUTPUTS", "LinearModel", "linearize", "closed_loop_function"]
+__all__ = ["CHANNELS", "OUTPUTS", "LinearModel", "linearize_loop", "closed_loop_function"]

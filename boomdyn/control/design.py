@@ -1,9 +1,10 @@
 """Design of the receiver's station-keeping autopilot and pilot model, and their checks.
 
-Design model: the coupled linearization about trim (:func:`boomdyn.analysis.linearize.linearize`)
-of the bare airframe, EB moving (12 states: the six coordinates and their rates; the telescope
-with its viscous friction about the holding force), with the receiver actuators and engine lag
-in series (4 states). The gain is the LQR gain (``control.lqr``) for Bryson's rule weights: each
+Design model: the coupled linearization about trim
+(:func:`boomdyn.analysis.linearize.linearize_loop`) of the bare airframe, EB moving (12 states:
+the six coordinates and their rates; the telescope with its viscous friction about the holding
+force), with the receiver actuators and engine lag in series (4 states). The gain is the LQR gain
+(``control.lqr``) for Bryson's rule weights: each
 output and input divided by the largest deviation one accepts (``BRYSON``). The same gain flies
 the EB static (its l and l' columns then see the locked telescope).
 
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from boomdyn.analysis.linearize import OUTPUTS, LinearModel, closed_loop_A, linearize
+from boomdyn.analysis.linearize import OUTPUTS, LinearModel, closed_loop_A, linearize_loop
 from boomdyn.analysis.modes import FREE
 from boomdyn.analysis.trim import TrimResult
 from boomdyn.control.actuators import RECEIVER_CHANNELS, Actuators
@@ -71,7 +72,7 @@ def design_model(
 ) -> DesignModel:
     """The coupled system about trim (bare airframe, or ``"sas"``: the built-in augmentation
     on), actuators in series."""
-    lin = linearize(system, tr, receiver_control=receiver_control, eb_state=eb_state)
+    lin = linearize_loop(system, tr, receiver_control=receiver_control, eb_state=eb_state)
     act = Actuators.from_config(system.config)
     Aa, Ba = act.linear()
     n = lin.A.shape[0]
@@ -398,7 +399,7 @@ def design_report(system: System, tr: TrimResult) -> DesignReport:
     for st in ("static", "moving"):
         dm = design_model(system, tr, st)
         K = gain_for(sk, st)
-        cl = linearize(system, tr, receiver_control="none", eb_state=st, controller=sk)
+        cl = linearize_loop(system, tr, receiver_control="none", eb_state=st, controller=sk)
         checks.append(
             StationKeepingCheck(
                 eb_state=st,

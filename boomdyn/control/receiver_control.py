@@ -62,14 +62,14 @@ def linearize(
     """A, B, C, D of the coupled system about ``trim`` (default: the system's trim), EB
     ``eb_state`` ("static" or "moving"), with the receiver flown as ``receiver_control``
     (:data:`RECEIVER_CONTROL`), closed loop with the controller's states; see
-    :func:`boomdyn.analysis.linearize.linearize`. ``controller`` overrides the designed one
+    :func:`boomdyn.analysis.linearize.linearize_loop`. ``controller`` overrides the designed one
     (e.g. a gain of your own for "station_keeping")."""
     if trim is None:
         from boomdyn.analysis.trim import trim as trim_of
 
         trim = trim_of(system, raise_on_failure=True)
     rc = resolve(system, trim, receiver_control)
-    lm = _lin.linearize(
+    lm = _lin.linearize_loop(
         system,
         trim,
         receiver_control="sas" if rc.augmentation else "none",
