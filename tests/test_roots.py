@@ -134,7 +134,7 @@ def test_trims_by_newton_match_trims_by_hybr(monkeypatch):
     """The coupled trim with boomdyn's Newton and with scipy's hybr (the solver it replaced) on a
     grid of flight conditions and receiver positions: both converge in the same cases, to the
     same coordinates (to rounding: the residuals are scaled to O(1), the unknowns are O(1) rad
-    or m). benchmarks/README.md reports the same check on a 324-case grid."""
+    or m). docs/perf-history.md reports the same check on a 324-case grid."""
     import itertools
 
     import boomdyn.analysis.trim as trim_module
