@@ -295,3 +295,17 @@ def test_markdown_agrees_with_a_commonmark_parser():
         theirs = [tokens[k + 1].content for k, t in enumerate(tokens) if t.type == "heading_open"]
         ours = [re.sub(r"^#+\s*", "", h).rstrip("# ").strip() for h in markdown_headings(text)]
         assert ours == theirs, doc
+
+
+def test_readme_states_prerequisites_and_honest_build_times():
+    """A newcomer's ``make demo`` was silent for many minutes and the README said ~20 s and
+    ~100 s for builds that take ~8 and ~6 min on two cores: the README states what is needed
+    (the Python of pyproject.toml, a compiler, memory, disk) and the measured durations."""
+    import tomllib
+
+    text = " ".join((ROOT / "README.md").read_text().split())
+    py = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["requires-python"]
+    assert f"Python {py.lstrip('>=')}" in text, py
+    for needed in ("compiler", "GB of disk", "GB of memory", "17.5 minutes", "2-core"):
+        assert needed in text, needed
+    assert "about 20 s, needs a C compiler" not in text and "about 100 s of g++" not in text
