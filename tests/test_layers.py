@@ -15,6 +15,7 @@ LAYERS = (
     "boomdyn.sim",
     "boomdyn.analysis",
     "boomdyn.control",
+    "viewer",  # the optional meshcat front end: above the core, which never imports it
     "boomdyn.study",
     "boomdyn.cli",
 )
@@ -36,10 +37,11 @@ def module_name(path: pathlib.Path) -> str:
     return ".".join(parts)
 
 
-def imports_of(path: pathlib.Path):
-    """(imported module, line) for every import in the file, function-level imports included."""
+def imports_of(path: pathlib.Path, me: str | None = None):
+    """(imported module, line) for every import in the file, function-level imports included
+    (``me``: the file's module name, if it is not where it would be in the tree)."""
     tree = ast.parse(path.read_text())
-    me = module_name(path)
+    me = me or module_name(path)
     pkg = me if path.name == "__init__.py" else me.rpartition(".")[0]
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -60,7 +62,7 @@ def imports_of(path: pathlib.Path):
 
 
 def source_files():
-    for top in ("boomdyn", "aero"):
+    for top in ("boomdyn", "aero", "viewer"):
         yield from sorted((ROOT / top).rglob("*.py"))
 
 
@@ -80,16 +82,22 @@ def test_imports_only_downward():
 
 
 def test_layer_check_catches_an_upward_import(tmp_path):
-    """The check itself can fail: a dynamics module importing the study layer is flagged."""
-    assert layer_of("boomdyn.study.runner") > layer_of("boomdyn.dynamics.model")
-    f = ROOT / "boomdyn" / "dynamics" / "_probe_upward.py"
-    f.write_text("from boomdyn.study.runner import run_case\n")
-    try:
-        found = [m for m, _ in imports_of(f)]
-        assert found == ["boomdyn.study.runner"]
-        assert layer_of(found[0]) > layer_of(module_name(f))
-    finally:
-        f.unlink()
+    """The check itself can fail: a dynamics module importing the study layer, or a simulator
+    module importing the viewer, is flagged (the probe files live under tmp_path: no test
+    writes into the source tree)."""
+    for me, text, theirs in (
+        (
+            "boomdyn.dynamics._probe",
+            "from boomdyn.study.runner import run_case\n",
+            "boomdyn.study.runner",
+        ),
+        ("boomdyn.sim._probe", "def f():\n    from viewer.live import LiveView\n", "viewer.live"),
+    ):
+        f = tmp_path / "_probe.py"
+        f.write_text(text)
+        found = [m for m, _ in imports_of(f, me)]
+        assert found == [theirs]
+        assert layer_of(found[0]) > layer_of(me)
 
 
 #: the longest function the project's standards allow [lines, def to last line]
