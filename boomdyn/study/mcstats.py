@@ -10,6 +10,11 @@ import math
 import numpy as np
 
 
+def counted(n: int, noun: str, plural: str | None = None) -> str:
+    """``n`` and ``noun`` in the number's grammar: "1 case", "0 cases", "2 samples"."""
+    return f"{n} {noun if n == 1 else (plural or noun + 's')}"
+
+
 def clopper_pearson(k: int, n: int, conf: float = 0.95) -> tuple:
     """Exact (Clopper & Pearson 1934) interval for a binomial probability from ``k`` successes in
     ``n`` trials: the beta quantiles ``B(a/2; k, n-k+1)`` and ``B(1-a/2; k+1, n-k)``, with 0 (1)

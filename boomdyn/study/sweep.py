@@ -27,17 +27,34 @@ the same trim, and the rows are written in case order. A worker process that die
 a signal, a crash) costs only the case it was running: that case is run again once in a new
 worker, then written as a ``lost`` row naming the reason (``sweep.json`` lists lost and retried
 cases; the exit status is 1 if any case is lost or failed).
+
+Finished rows are kept on disk as they arrive: each one is appended to ``DIR/sweep.rows.jsonl``
+(one JSON line per case, written by the coordinating process in one ``write`` and synced, the
+file claimed in the folder's manifest; its first line names the sweep and a digest of the sweep
+file, the parameter file, URDF, rule base, backend and boomdyn's sources). If the sweep is cut
+short -- Ctrl-C, SIGTERM, or ``kill -9`` / the OOM killer of the coordinator -- every row
+finished before that is in this file, and the same command reuses them (a torn last line, a
+``lost`` row or a file of another sweep is not reused: those cases run again), runs the other
+cases and writes ``sweep.csv`` in case order as ever. The file is removed once ``sweep.csv`` and
+``sweep.json`` of the complete sweep are written. Worker processes die with the coordinator
+(``PR_SET_PDEATHSIG`` on Linux, and a watchdog on the parent's pid everywhere) and never hold the
+output folder's lock.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import io
 import itertools
+import json
 import math
 import multiprocessing
+import os
 import sys
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -279,14 +296,57 @@ def _death(exitcode) -> str:
     return f"worker process ended with exit status {exitcode}"
 
 
-def _worker_main(conn, spawn_args) -> None:
-    """A sweep worker: receive a case index, send back (index, "ok", row) or (index, "error",
-    text); end on None or when the parent is gone."""
+#: how often a worker checks that its parent is still there [s] (the fallback of PDEATHSIG)
+WATCHDOG_PERIOD_S = 0.5
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def bind_to_parent(parent_pid: int) -> None:
+    """Call first in a worker process: never hold what the parent holds, and die with it.
+
+    Closes the output folders' lock descriptors inherited by a fork
+    (:func:`boomdyn.base.io.release_inherited`: an ``flock`` is shared by every descriptor of
+    its open file, so a child keeping one would keep the folder locked after the parent died),
+    asks the kernel to SIGKILL this process when its parent ends (``prctl(PR_SET_PDEATHSIG)``,
+    Linux) and starts a daemon thread that ends the process when its parent pid is no longer
+    ``parent_pid`` (every platform; also covers a parent gone before the ``prctl``). A worker
+    has nothing of its own to save: its results are the parent's to write.
+
+    Parameters
+    ----------
+    parent_pid : the pid of the process that started this worker (``os.getpid()`` there)
+    """
     import signal
 
     from boomdyn.base.io import release_inherited
 
     release_inherited()  # the output folder's lock stays the parent's alone
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent_pid:  # gone already (before the prctl took effect)
+        os._exit(1)
+    threading.Thread(
+        target=_watch_parent, args=(parent_pid,), name="boomdyn-parent-watchdog", daemon=True
+    ).start()
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(WATCHDOG_PERIOD_S)
+        if os.getppid() != parent_pid:  # re-parented: the parent is dead
+            os._exit(1)
+
+
+def _worker_main(conn, spawn_args, parent_pid: int) -> None:
+    """A sweep worker: receive a case index, send back (index, "ok", row) or (index, "error",
+    text); end on None or when the parent is gone."""
+    import signal
+
+    bind_to_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if spawn_args is not None:
@@ -308,7 +368,9 @@ def _worker_main(conn, spawn_args) -> None:
 class _Worker:
     def __init__(self, ctx, spawn_args):
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child, spawn_args), daemon=True)
+        self.proc = ctx.Process(
+            target=_worker_main, args=(child, spawn_args, os.getpid()), daemon=True
+        )
         self.proc.start()
         child.close()
         self.case = None
@@ -326,20 +388,26 @@ class _Pool:
     as ``lost`` with the reason; every other case and every finished row are unaffected. The
     rows, keyed by case index, do not depend on which worker ran them."""
 
-    def __init__(self, workers: int, args, n: int, progress):
+    def __init__(self, workers: int, args, rows: list, progress, on_row=None):
         fork = "fork" in multiprocessing.get_all_start_methods()
         self.ctx = multiprocessing.get_context("fork" if fork else "spawn")
         self.spawn_args = None if fork else args
-        self.rows: list = [None] * n
-        self.pending = list(range(n))[::-1]  # popped from the end: case order
+        n = len(rows)
+        self.rows = rows  # None: to run; a row: known already (a resumed sweep)
+        self.pending = [k for k in range(n) if rows[k] is None][::-1]  # popped from the end
         self.attempts = [0] * n
         self.retried: dict = {}
-        self.progress, self.n, self.done, self.idle_deaths = progress, n, 0, 0
-        self.workers = [_Worker(self.ctx, self.spawn_args) for _ in range(min(workers, n))]
+        self.progress, self.on_row = progress, on_row
+        self.n, self.done, self.idle_deaths = n, n - len(self.pending), 0
+        self.workers = [
+            _Worker(self.ctx, self.spawn_args) for _ in range(min(workers, len(self.pending)))
+        ]
 
     def _finish(self, k: int, row: dict) -> None:
         self.rows[k] = row
         self.done += 1
+        if self.on_row:  # on disk before it is reported
+            self.on_row(k, row)
         if self.progress:
             self.progress(self.done, self.n)
 
@@ -434,6 +502,8 @@ def run_sweep(
     workers: int = 1,
     progress=None,
     retried: dict | None = None,
+    known: dict | None = None,
+    on_row=None,
 ) -> list:
     """Run every case; returns the summary rows in case order.
 
@@ -442,25 +512,35 @@ def run_sweep(
     builds and trims for itself, to the same bits). A worker that dies (OOM killer, a signal, a
     crash) costs only the case it was running, which is retried once in a new worker and then
     given up as a ``lost`` row (:func:`lost_row`) naming the reason; ``retried`` (a dict), if
-    given, receives case index -> reason of each retry. ``progress(done, total)`` is called as
-    rows arrive. On an interrupt (Ctrl-C, SIGTERM as SystemExit) the rows finished so far, in
-    case order with None for the others, are attached to the exception as ``partial_rows``.
+    given, receives case index -> reason of each retry. Workers die with this process
+    (:func:`bind_to_parent`). ``known`` {case index: row} are rows of an earlier, interrupted
+    run of the same sweep: kept, not run again. ``on_row(k, row)`` is called with each new row
+    as it arrives (before ``progress``; the CLI appends it to the journal), ``progress(done,
+    total)`` then (known rows counted as done). On an interrupt (Ctrl-C, SIGTERM as SystemExit)
+    the rows finished so far, in case order with None for the others, are attached to the
+    exception as ``partial_rows``.
     """
     n = len(sweep.scenario.cases)
     args = (sweep, config, urdf, backend, alas_path)
     rows: list = [None] * n
+    for k, row in (known or {}).items():
+        rows[k] = row
+    todo = [k for k in range(n) if rows[k] is None]
     pool = None
     try:
-        if workers <= 1 or "fork" in multiprocessing.get_all_start_methods():
+        if todo and (workers <= 1 or "fork" in multiprocessing.get_all_start_methods()):
             prepare(*args)
         if workers <= 1:
-            for k in range(n):
+            done = n - len(todo)
+            for k in todo:
                 rows[k] = _run_one(k)
+                done += 1
+                if on_row:
+                    on_row(k, rows[k])
                 if progress:
-                    progress(k + 1, n)
-        else:
-            pool = _Pool(workers, args, n, progress)
-            rows = pool.rows
+                    progress(done, n)
+        elif todo:
+            pool = _Pool(workers, args, rows, progress, on_row)
             pool.run()
     except BaseException as exc:
         exc.partial_rows = rows
@@ -471,6 +551,148 @@ def run_sweep(
             if retried is not None:
                 retried.update(pool.retried)
     return rows
+
+
+# ------------------------------------------------------------------ the rows journal
+JOURNAL = "sweep.rows.jsonl"
+_JOURNAL_KIND = "boomdyn sweep rows"
+
+
+def _file_bytes(path) -> bytes | None:
+    """The bytes of an input file (None: not given, the packaged default)."""
+    if path is None:
+        return None
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:  # read before (and validated): gone since
+        raise ConfigError(str(path), "<file>", f"cannot read: {exc.strerror}") from None
+
+
+def sweep_digest(sweep: Sweep, config=None, urdf=None, backend="pinocchio", alas_path=None):
+    """sha256 of what a sweep's rows depend on: the sweep file's bytes, the parameter file, URDF
+    and rule base (their bytes; None for the packaged ones), the backend and boomdyn's sources
+    (:func:`boomdyn.study.montecarlo.code_digest`). Not the number of workers."""
+    from boomdyn.study.montecarlo import code_digest
+
+    h = hashlib.sha256()
+    for part in (
+        _file_bytes(sweep.source),
+        _file_bytes(config),
+        _file_bytes(urdf),
+        _file_bytes(alas_path),
+        backend.encode(),
+        code_digest().encode(),
+    ):
+        h.update(b"-" if part is None else hashlib.sha256(part).digest())
+    return h.hexdigest()
+
+
+def _encode_row(row: dict) -> dict:
+    """A summary row as standard JSON values: a non-finite float becomes {"float": "inf"}."""
+    return {
+        c: {"float": repr(v)} if isinstance(v, float) and not math.isfinite(v) else v
+        for c, v in row.items()
+    }
+
+
+def _decode_row(d) -> dict | None:
+    """The row of a journal line (None if it is not a whole summary row)."""
+    if not isinstance(d, dict) or set(d) != set(SUMMARY_COLUMNS):
+        return None
+    row = {}
+    for c, v in d.items():
+        if isinstance(v, dict):
+            if set(v) != {"float"} or v["float"] not in ("nan", "inf", "-inf"):
+                return None
+            v = float(v["float"])
+        row[c] = v
+    return row
+
+
+def read_journal(path: Path, sweep: Sweep, digest: str) -> tuple:
+    """(rows {case index: row} of ``path`` reusable by this sweep, why the others are not).
+
+    Reusable: rows after a first line naming this sweep and ``digest``, each a whole JSON line
+    of a case of this sweep (index and name), not ``lost``. A line cut short (a kill while it
+    was written: only the last can be) or any other line is skipped; a later row of one case
+    replaces an earlier one. The second item is '' or a short reason (another sweep's file)."""
+    try:
+        with open(path, "rb") as fh:
+            lines = fh.read().split(b"\n")
+    except FileNotFoundError:
+        return {}, ""
+    except OSError as exc:
+        return {}, f"unreadable ({exc.strerror})"
+    try:
+        head = json.loads(lines[0])
+    except ValueError:
+        head = None
+    if not isinstance(head, dict) or head.get("journal") != _JOURNAL_KIND:
+        return {}, "not a rows journal of boomdyn sweep"
+    if head.get("digest") != digest or head.get("cases") != len(sweep.scenario.cases):
+        return {}, "written by another sweep file, parameter set, URDF, rule base or version"
+    names = [c.name for c in sweep.scenario.cases]
+    rows: dict = {}
+    for line in lines[1:-1]:  # the last item follows the last newline: empty, or a torn line
+        try:
+            d = json.loads(line)
+        except ValueError:
+            continue
+        if not isinstance(d, dict):
+            continue
+        k, row = d.get("case"), _decode_row(d.get("row"))
+        if (
+            isinstance(k, int)
+            and not isinstance(k, bool)
+            and 0 <= k < len(names)
+            and d.get("name") == names[k]
+            and row is not None
+        ):
+            rows[k] = row
+    return {k: r for k, r in rows.items() if r["status"] != "lost"}, ""
+
+
+class RowJournal:
+    """The sweep's rows on disk as they arrive: ``DIR/sweep.rows.jsonl``.
+
+    Opening it writes (atomically, claimed in the held output folder's manifest) the first line
+    -- the sweep's name, digest and case count -- and the ``known`` rows; :meth:`append` then
+    adds one line per row in a single ``write`` of an ``O_APPEND`` descriptor and syncs it, so a
+    row reported done is on disk, and a kill at any instant leaves at most a torn last line
+    (which :func:`read_journal` skips)."""
+
+    def __init__(self, path: Path, sweep: Sweep, digest: str, known: dict):
+        from boomdyn.base.io import atomic_writer
+
+        self.path, self.names = Path(path), [c.name for c in sweep.scenario.cases]
+        head = dict(journal=_JOURNAL_KIND, sweep=sweep.name, digest=digest, cases=len(self.names))
+        with atomic_writer(self.path) as fh:
+            fh.write(json.dumps(head, sort_keys=True) + "\n")
+            for k in sorted(known):
+                fh.write(self._line(k, known[k]))
+        flags = os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC | getattr(os, "O_NOFOLLOW", 0)
+        try:
+            self.fd = os.open(self.path, flags)
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
+
+    def _line(self, k: int, row: dict) -> str:
+        d = dict(case=k, name=self.names[k], row=_encode_row(row))
+        return json.dumps(d, sort_keys=True, allow_nan=False) + "\n"
+
+    def append(self, k: int, row: dict) -> None:
+        data = self._line(k, row).encode()
+        try:
+            while data:
+                data = data[os.write(self.fd, data) :]
+            os.fsync(self.fd)
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
 
 
 def to_csv(sweep: Sweep, rows: list) -> str:
@@ -600,9 +822,19 @@ def sweep_figure(sweep: Sweep, rows: list):
 def register_sweep(sub, add_common):
     p = sub.add_parser("sweep", help="run a grid of cases in parallel, one summary row each")
     p.add_argument("file", help="sweep TOML file (see boomdyn/sweep.py)")
-    p.add_argument("--out", metavar="DIR", help="output folder (default out/<sweep name>)")
     p.add_argument(
-        "--workers", type=whole_number(1, 256), default=1, help="worker processes (default 1)"
+        "--out",
+        metavar="DIR",
+        help="output folder (default out/<sweep name>); each finished row is appended to "
+        f"DIR/{JOURNAL} at once (synced), so after Ctrl-C, SIGTERM or a kill -9 the same "
+        "command keeps those rows and runs only the other cases; the file is removed when "
+        "sweep.csv of the complete sweep is written",
+    )
+    p.add_argument(
+        "--workers",
+        type=whole_number(1, 256),
+        default=1,
+        help="worker processes [-] (default 1); they die with this process",
     )
     p.add_argument("--backend", choices=("pinocchio", "kane"), default="pinocchio")
     p.add_argument("--alas", metavar="FILE", help="fuzzy ALAS rule base TOML (default: packaged)")
@@ -653,10 +885,14 @@ def sweep_meta(sweep: Sweep, rows: list, note: str, trim: dict, retried: dict) -
 
 
 def cmd_sweep(args) -> int:
+    """``boomdyn sweep``: validate everything, then run the cases into ``--out``, each finished
+    row appended at once to ``DIR/sweep.rows.jsonl`` (:class:`RowJournal`); a rerun of the same
+    command after an interruption or a kill reuses those rows (:func:`read_journal`)."""
     import signal
 
     from boomdyn.base.args import check_writable_dir, terminate_as_exit
     from boomdyn.base.io import OutputFolder, atomic_write_json, atomic_write_text
+    from boomdyn.study.mcstats import counted
 
     sweep = load_sweep(args.file)
     out = Path(args.out) if args.out else child_path(Path("out"), sweep.name)
@@ -664,12 +900,13 @@ def cmd_sweep(args) -> int:
     check_sweep_memory(sweep, args.workers)
     # validates the parameter file, URDF and rule base, and trims, before anything is written
     tr = prepare(sweep, args.config, args.urdf, args.backend, args.alas)["trim"]
+    digest = sweep_digest(sweep, args.config, args.urdf, args.backend, args.alas)
     n = len(sweep.scenario.cases)
     step = max(1, n // 20)
 
     def progress(done, total):
         if done % step == 0 or done == total:
-            print(f"  {done}/{total} cases", file=sys.stderr, flush=True)
+            print(f"  {done}/{counted(total, 'case')}", file=sys.stderr, flush=True)
 
     signal.signal(signal.SIGTERM, terminate_as_exit)
     retried: dict = {}
@@ -678,11 +915,22 @@ def cmd_sweep(args) -> int:
         atomic_write_text(out / "sweep.csv", to_csv(sweep, rows))
         atomic_write_json(out / "sweep.json", sweep_meta(sweep, rows, note, tr.to_dict(), retried))
 
-    with OutputFolder(out, "boomdyn sweep", sweep.name):
+    # resume=True keeps the previous writer's files only if it was this command on a sweep of
+    # this name; of those, only a journal of this very sweep is kept (_previous_rows)
+    with OutputFolder(out, "boomdyn sweep", sweep.name, resume=True) as folder:
+        known = _previous_rows(folder, out, sweep, digest)
+        journal = RowJournal(out / JOURNAL, sweep, digest, known)
         print(
-            f"boomdyn sweep {sweep.name}: {n} cases on {args.workers} worker(s) -> {out}/",
+            f"boomdyn sweep {sweep.name}: {counted(n, 'case')} on {args.workers} worker(s) -> "
+            f"{out}/",
             file=sys.stderr,
         )
+        if known:
+            print(
+                f"sweep: resuming: {len(known)} of {counted(n, 'case')} kept from "
+                f"{out / JOURNAL}; running the other {n - len(known)}",
+                file=sys.stderr,
+            )
         try:
             rows = run_sweep(
                 sweep,
@@ -693,12 +941,21 @@ def cmd_sweep(args) -> int:
                 workers=args.workers,
                 progress=progress,
                 retried=retried,
+                known=known,
+                on_row=journal.append,
             )
         except (KeyboardInterrupt, SystemExit) as exc:
             done = getattr(exc, "partial_rows", [])
             k = sum(r is not None for r in done)
-            write(done, f"interrupted after {k} of {n} cases")
+            write(done, f"interrupted after {k} of {counted(n, 'case')}")
+            print(
+                f"\nsweep: stopped; {k} of {counted(n, 'case')} kept in {out / JOURNAL}; the "
+                "same command continues",
+                file=sys.stderr,
+            )
             raise
+        finally:
+            journal.close()
         write(rows, "complete")
         fig_path = out / f"sweep.{args.format}"
         if not args.no_plots and not plot_sweep(sweep, rows, fig_path, args.format):
@@ -707,7 +964,28 @@ def cmd_sweep(args) -> int:
                 f"{MAX_PLOT_LINES} combinations of the other axes)",
                 file=sys.stderr,
             )
+        with contextlib.suppress(FileNotFoundError):  # complete: sweep.csv holds every row
+            os.unlink(out / JOURNAL)
     return _report_end(sweep, rows, retried, out)
+
+
+def _previous_rows(folder, out: Path, sweep: Sweep, digest: str) -> dict:
+    """The rows of an earlier, unfinished run of this sweep kept in ``out`` (its journal), and
+    the removal of everything else that run wrote (its sweep.csv, figure: rewritten anyway).
+    The folder was entered with ``resume``: it holds the previous writer's files only if that
+    was ``boomdyn sweep`` of a sweep of this name."""
+    known, why = read_journal(out / JOURNAL, sweep, digest)
+    if why and JOURNAL in folder.files:
+        print(f"sweep: {out / JOURNAL}: {why}: not reused, every case runs", file=sys.stderr)
+    keep = {JOURNAL} if known else set()
+    gone = set()
+    for name in sorted(folder.files - keep):
+        p = out / name
+        if p.is_file() or p.is_symlink():
+            p.unlink()
+        gone.add(name)
+    folder.files -= gone
+    return known
 
 
 def _report_end(sweep: Sweep, rows: list, retried: dict, out: Path) -> int:
