@@ -29,7 +29,8 @@ A campaign TOML file::
     dist = "uniform"                     #   scale.TABLE.KEY (a factor on it), alas.KEY
     low = -0.3                           # uniform: low < high; normal: mean, std;
     high = 0.3                           # truncnormal: mean, std, low, high; choice: values
-                                         # [, weights]; integers: low, high (inclusive); seed: none
+                                         # [, weights] (relative, >= 0); integers: low, high
+                                         # (inclusive); seed: none
 
     settle_s = 2.0                       # optional, default 0: late peaks are over t >= settle_s
 
@@ -70,6 +71,7 @@ from boomdyn.study.scenario import (
     CASE_DEFAULTS,
     _unknown,
     builtin_file,
+    check_samples,
     parse_header,
 )
 
@@ -165,6 +167,7 @@ class Input:
             return [int(a["low"] + min(span - 1, int(v * span))) for v in u]
         elif self.dist == "choice":
             w = np.asarray(a.get("weights") or [1.0] * len(a["values"]), dtype=float)
+            w = w / w.max()  # relative weights in [0, 1]: no overflow of the sum (1e308s)
             cdf = np.cumsum(w) / w.sum()
             idx = np.minimum(np.searchsorted(cdf, u, side="right"), len(w) - 1)
             return [a["values"][i] for i in idx]
@@ -324,7 +327,7 @@ def _parse_dist(src, where, d, target) -> Input:
             if not isinstance(w, list) or len(w) != len(vals):
                 raise ConfigError(src, f"{where}.weights", f"expected {len(vals)} numbers")
             w = [_num(src, f"{where}.weights[{i}]", x) for i, x in enumerate(w)]
-            if min(w) < 0 or sum(w) <= 0:
+            if min(w) < 0 or max(w) <= 0:  # max, not sum: [1e308, 1e308] sums to inf
                 raise ConfigError(src, f"{where}.weights", "must be >= 0 with a positive sum")
             a["weights"] = tuple(w)
         kind = kinds.pop()
@@ -414,6 +417,7 @@ def parse_campaign(d: dict, src: str, sha256: str = "") -> Campaign:
     """Validate a campaign table (as read from TOML); parameter paths and values are checked
     against the parameter file later, by :func:`check_campaign`."""
     name, title, horizon, dt, _ = parse_header(d, src, _TOP_KEYS - {"plot"})
+    check_samples(src, horizon, dt)  # the output samples of one run, as for a scenario's case
     for k in ("samples", "seed"):
         if k not in d:
             raise ConfigError(src, k, "missing required value")

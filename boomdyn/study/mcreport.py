@@ -15,6 +15,7 @@ import numpy as np
 from boomdyn.study.campaign import LOADS, STATS, Campaign
 from boomdyn.study.mcstats import (
     clopper_pearson,
+    counted,
     exceedance_curve,
     paired_binary,
     paired_continuous,
@@ -301,7 +302,8 @@ def report_md(d: dict, plots: list) -> str:
     lines = [
         f"# Monte Carlo campaign `{d['campaign']}`",
         "",
-        f"{d['title']}. {d['completed']} of {d['samples']} samples finished ({d['note']}); "
+        f"{d['title']}. {d['completed']} of {counted(d['samples'], 'sample')} finished "
+        f"({d['note']}); "
         f"design {d['design']}, seed {d['seed']}, horizon {d['horizon_s']:g} s per run.",
         "",
         "Probabilities are over the valid runs of each arm (completed or disconnected), with "
@@ -353,7 +355,7 @@ def _paired_md(p) -> list:
     a0, a1 = p["arms"]
     out = [
         "",
-        f"## Paired effect: {a0} -> {a1} ({p['pairs']} samples valid in both arms)",
+        f"## Paired effect: {a0} -> {a1} ({counted(p['pairs'], 'sample')} valid in both arms)",
         "",
         "Differences of rates (arm 1 - arm 0) with an exact, conservative 95 % interval "
         "(Bonferroni-combined Clopper-Pearson on the discordant pairs) and the exact McNemar p:",

@@ -4,7 +4,8 @@ append-only part files, resumable, summarized with exact intervals.
 Layout of ``--out DIR``::
 
     DIR/campaign.json        what was run (file and context hashes): a resume must match it
-    DIR/parts/part-RRR-BBBBBB.parquet   one per finished batch (run RRR, batch BBBBBB), atomic
+    DIR/parts/part-RRR-BBBBBB.parquet   one per finished batch (run RRR, batch BBBBBB), atomic;
+                             its schema metadata names the campaign and its context digest
     DIR/cases.parquet        every finished run, sorted by (sample, arm)
     DIR/montecarlo.json      rates, exceedance, quantiles, paired effect (mcreport.py)
     DIR/*.png, DIR/report.md
@@ -12,6 +13,14 @@ Layout of ``--out DIR``::
 A sample's rows depend only on the campaign, the parameter files and the sample's index: each run
 starts from its own trim (computed once per distinct parameter set and worker), so the table is
 the same whatever the engine, the number of workers, the batching or the interruptions.
+
+Resuming checks every part file before it is used: one that cannot be read (torn, empty, not
+Parquet), that another campaign or context wrote (its digest), or whose columns or rows are not
+this campaign's is named in one line on stderr, renamed ``NAME.rejected`` (kept in the folder for
+its owner, never deleted) and its samples run again. Local worker processes die with the
+coordinator (``PR_SET_PDEATHSIG`` and a parent watchdog, :func:`boomdyn.study.sweep.
+bind_to_parent`) and close the folder locks they inherit, so after a ``kill -9`` of the
+coordinator the same command continues at once.
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import sys
 import tempfile
 import time
@@ -79,10 +89,13 @@ class Context:
 
 def make_context(campaign, config=None, alas=None, urdf=None, backend="pinocchio") -> Context:
     """Read the parameter file, rule base and URDF (defaults: packaged) into a :class:`Context`."""
-    from boomdyn.base.params import read_toml, reference_config_path
+    from boomdyn.base.params import overlay, read_toml, reference_config_path
     from boomdyn.control.alas import default_alas_path
 
     cp = Path(config) if config else reference_config_path()
+    table = read_toml(cp)
+    if config:  # a parameter file is an overlay on the reference, as for every command
+        table = overlay(read_toml(reference_config_path()), table)
     ap = Path(alas) if alas else default_alas_path()
     urdf_text = None
     if urdf:
@@ -90,7 +103,7 @@ def make_context(campaign, config=None, alas=None, urdf=None, backend="pinocchio
             urdf_text = Path(urdf).read_text()
         except OSError as exc:
             raise ConfigError(str(urdf), "<file>", f"cannot read URDF: {exc.strerror}") from None
-    ctx = Context(campaign, read_toml(cp), str(cp), read_toml(ap), str(ap), urdf_text, backend)
+    ctx = Context(campaign, table, str(cp), read_toml(ap), str(ap), urdf_text, backend)
     blob = json.dumps(
         [
             campaign.sha256 or repr(campaign.with_samples(1)),
@@ -206,6 +219,7 @@ def run_sample(ctx: Context, i: int, values: dict) -> list:
             system, tr, alas = prepared(ctx, cfg_t, alas_t, where)
             run = run_case(system, tr, scen, case, alas=alas)
             row.update(_result_row(run.result, float(tr.q[1]), c.settle))
+            del run  # one run's samples in memory at a time (check_memory counts on it)
         except ConfigError as exc:
             row.update(status="invalid", message=str(exc))
         except TrimError as exc:
@@ -239,27 +253,118 @@ def schema(c: Campaign):
     return pa.schema(cols)
 
 
-def write_part(path: Path, c: Campaign, rows: list) -> None:
+#: schema metadata of a part file: what campaign, and which context (:class:`Context` digest)
+PART_DIGEST_KEY = b"boomdyn.context_sha256"
+PART_CAMPAIGN_KEY = b"boomdyn.campaign"
+_PART_NAME = re.compile(r"part-(\d{3,})-(\d{6,})\.parquet")
+REJECTED_SUFFIX = ".rejected"
+
+
+def part_schema(ctx: Context):
+    """:func:`schema` with the metadata that ties a part file to its campaign and context."""
+    return schema(ctx.campaign).with_metadata(
+        {PART_CAMPAIGN_KEY: ctx.campaign.name.encode(), PART_DIGEST_KEY: ctx.digest.encode()}
+    )
+
+
+def write_part(path: Path, ctx: Context, rows: list) -> None:
+    """One finished batch's rows, atomically, with the campaign's name and context digest in
+    its schema metadata."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from boomdyn.base.io import atomic_writer
 
-    table = pa.Table.from_pylist(rows, schema=schema(c))
+    table = pa.Table.from_pylist(rows, schema=part_schema(ctx))
     with atomic_writer(path, binary=True) as fh:
         pq.write_table(table, fh)
 
 
-def read_parts(out: Path, c: Campaign):
-    """(table of every finished run with sample < samples, sorted and without duplicates; the
-    set of finished samples; the next run number)."""
+def _first_line(exc) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
+def check_part(path: Path, ctx: Context):
+    """(table, '') of a part file of this campaign and context, or (None, why not)."""
     import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
+    if not _PART_NAME.fullmatch(path.name):
+        return None, "not a part file name (part-RRR-BBBBBB.parquet)"
+    try:
+        if path.is_symlink() or not path.is_file():
+            return None, "not a regular file"
+        pf = pq.ParquetFile(path)
+        meta = pf.schema_arrow.metadata or {}
+        got = meta.get(PART_DIGEST_KEY)
+        if got is None:
+            return None, "no campaign digest in its metadata (not written by this campaign)"
+        if got != ctx.digest.encode():
+            who = meta.get(PART_CAMPAIGN_KEY, b"?").decode("utf-8", "replace")
+            return None, (
+                f"written by another campaign or context ({who!r}, sha256 "
+                f"{got[:12].decode('ascii', 'replace')} != {ctx.digest[:12]})"
+            )
+        want = schema(ctx.campaign)
+        if not pf.schema_arrow.remove_metadata().equals(want):
+            return None, "its columns are not this campaign's"
+        table = pf.read().replace_schema_metadata(None)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        return None, f"unreadable ({_first_line(exc)})"
+    n_arms = len(arm_values(ctx.campaign))
+    sample, arm = table["sample"], table["arm"]
+    if table.num_rows and (
+        sample.null_count
+        or arm.null_count
+        or pc.min(sample).as_py() < 0
+        or pc.min(arm).as_py() < 0
+        or pc.max(arm).as_py() >= n_arms
+    ):
+        return None, "holds rows that are no sample and arm of this campaign"
+    count = collections.Counter(zip(sample.to_pylist(), arm.to_pylist(), strict=True))
+    per_sample = collections.Counter(s for s, _ in count)
+    if max(count.values(), default=1) > 1 or any(m != n_arms for m in per_sample.values()):
+        return None, "holds a sample twice or without all its arms"
+    return table, ""
+
+
+def set_aside(path: Path) -> Path:
+    """Rename ``path`` to ``NAME.rejected`` (``.rejected-2``, ... if taken) in its folder: out of
+    the way of the campaign, kept for its owner. Returns the new path."""
+    new = path.with_name(path.name + REJECTED_SUFFIX)
+    k = 1
+    while os.path.lexists(new):
+        k += 1
+        new = path.with_name(f"{path.name}{REJECTED_SUFFIX}-{k}")
+    os.rename(path, new)
+    return new
+
+
+def read_parts(out: Path, ctx: Context):
+    """(table of every finished run with sample < samples, sorted and without duplicates; the
+    set of finished samples; the next run number). A part file that :func:`check_part` refuses
+    is named in one line on stderr and set aside (:func:`set_aside`): its samples are missing,
+    so they run again."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    c = ctx.campaign
     parts = sorted((out / "parts").glob("part-*.parquet"))
-    tables = [pq.read_table(p, schema=schema(c)) for p in parts]
-    run = 1 + max((int(p.name.split("-")[1]) for p in parts), default=0)
+    run = 1 + max(
+        (int(m.group(1)) for p in parts if (m := _PART_NAME.fullmatch(p.name))), default=0
+    )
+    tables = []
+    for p in parts:
+        table, why = check_part(p, ctx)
+        if table is None:
+            new = set_aside(p)
+            print(
+                f"montecarlo: {p}: {why}; set aside as {new.name}, its samples run again",
+                file=sys.stderr,
+            )
+        else:
+            tables.append(table)
     table = pa.concat_tables(tables) if tables else schema(c).empty_table()
     table = table.filter(pc.less(table["sample"], c.samples))
     table = table.sort_by([("sample", "ascending"), ("arm", "ascending")])
@@ -294,27 +399,32 @@ class Batch:
 
 @dataclass
 class Progress:
-    """Where finished batches go: a part file each, then the progress bar."""
+    """Where finished batches go: a part file each, then the progress bar. ``done`` counts the
+    samples this invocation ran (``resumed``: those found finished in the part files)."""
 
     out: Path
-    campaign: Campaign
+    ctx: Context
     run: int
     bar: object = None
     done: int = 0
+    resumed: int = 0
     times: list = field(default_factory=list)
 
     def __call__(self, batch: Batch, rows: list) -> None:
         write_part(
-            self.out / "parts" / f"part-{self.run:03d}-{batch.bid:06d}.parquet", self.campaign, rows
+            self.out / "parts" / f"part-{self.run:03d}-{batch.bid:06d}.parquet", self.ctx, rows
         )
         self.done += len(batch.indices)
         if self.bar is not None:
             self.bar.update(len(batch.indices))
 
 
-def _worker_init():
+def _worker_init(parent_pid: int):
     import signal
 
+    from boomdyn.study.sweep import bind_to_parent
+
+    bind_to_parent(parent_pid)  # no inherited folder lock; dies with the coordinator
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the coordinator decides when to stop
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
@@ -325,7 +435,10 @@ def _local_pool(workers: int):
 
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     return ProcessPoolExecutor(
-        workers, mp_context=multiprocessing.get_context(method), initializer=_worker_init
+        workers,
+        mp_context=multiprocessing.get_context(method),
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
     )
 
 
@@ -438,7 +551,7 @@ def sample_items(c: Campaign, todo: list) -> list:
     return list(zip(todo, sample_values(c, todo), strict=True))
 
 
-def pilot(ctx: Context, todo: list, progress: Progress) -> float:
+def pilot(ctx: Context, todo: list, progress) -> float:
     """Run the first missing sample here and time it [s per sample] (it sets the batch size);
     its rows become the first part of this run."""
     if not todo:
@@ -492,16 +605,26 @@ def manifest(ctx: Context) -> dict:
     )
 
 
-def open_run_dir(out: Path, ctx: Context) -> None:
-    """Start ``out`` or check that it holds a run of this very campaign (same file, parameters,
-    rule base, URDF; an lhs design also the same sample count). Raises ConfigError."""
+def check_run_dir(out: Path, ctx: Context) -> None:
+    """Refuse (ConfigError, one line) an ``out`` that holds another run: a ``campaign.json`` of
+    another campaign file or context (or an lhs design of another size), one that is not a run
+    manifest at all, or results without one. Reads only; called before the folder is taken and
+    again under its lock (:func:`open_run_dir`)."""
     m = manifest(ctx)
     f = out / "campaign.json"
-    if f.exists():
+    if os.path.lexists(f):
         try:
             old = json.loads(f.read_text())
         except (OSError, ValueError) as exc:
-            raise ConfigError(str(f), "<file>", f"unreadable run manifest: {exc}") from None
+            why = getattr(exc, "strerror", None) or _first_line(exc)
+            raise ConfigError(str(f), "<file>", f"unreadable run manifest: {why}") from None
+        if not isinstance(old, dict):
+            raise ConfigError(
+                str(f),
+                "<file>",
+                f"not a run manifest (a JSON object), got {type(old).__name__} "
+                f"{json.dumps(old)[:40]}; use another --out or remove it",
+            )
         for k, what in (
             ("campaign_sha256", "another campaign file"),
             ("context_sha256", "other parameters, rule base, URDF or backend"),
@@ -522,12 +645,18 @@ def open_run_dir(out: Path, ctx: Context) -> None:
             )
     elif (out / "parts").exists() or (out / "cases.parquet").exists():
         raise ConfigError("<command line>", "--out", f"{out} holds results but no campaign.json")
+
+
+def open_run_dir(out: Path, ctx: Context) -> None:
+    """Start ``out`` or check that it holds a run of this very campaign (same file, parameters,
+    rule base, URDF; an lhs design also the same sample count). Raises ConfigError."""
     from boomdyn.base.io import atomic_write_json
 
+    check_run_dir(out, ctx)
     (out / "parts").mkdir(parents=True, exist_ok=True)
     for tmp in (out / "parts").glob(".tmp-*"):  # a write cut by a crash (never a finished part)
         tmp.unlink()
-    atomic_write_json(f, m)
+    atomic_write_json(out / "campaign.json", manifest(ctx))
 
 
 @dataclass
@@ -574,11 +703,14 @@ def connect(scheduler: str | None, workers: int) -> Engine:
         ) from None
 
     if scheduler == "local":
+        # dashboard_address=None alone still binds the scheduler's HTTP server to :8787 and
+        # warns when that port is taken: a free port on the loopback instead, no dashboard
         cluster = LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
+            scheduler_kwargs=dict(dashboard_address="127.0.0.1:0"),
             silence_logs=logging.ERROR,
         )
         return Engine(client=Client(cluster), cluster=cluster)
@@ -608,6 +740,30 @@ def code_digest() -> str:
     return h.hexdigest()
 
 
+def check_memory(c: Campaign, runs: int, flag: str, who: str) -> None:
+    """Refuse (one line naming the campaign file, its keys and ``flag``) ``runs`` runs at once
+    -- one per local worker, LocalCluster worker or thread of a cluster's worker -- holding
+    more output samples together than a scenario run may (``MAX_SAMPLES_PER_RUN``); a run's
+    own bound is checked when the file is loaded."""
+    from boomdyn.study.scenario import MAX_SAMPLES_PER_RUN, samples_per_case
+
+    per_run = samples_per_case(c.horizon, c.output_dt)
+    if runs * per_run > MAX_SAMPLES_PER_RUN:
+        raise ConfigError(
+            c.source,
+            f"horizon_s, output_dt_s, {flag}",
+            f"{who}: {runs} x {per_run} samples per run = {runs * per_run} output samples in "
+            f"memory at once; at most {MAX_SAMPLES_PER_RUN}: fewer workers, a larger "
+            "output_dt_s or a shorter horizon_s",
+        )
+
+
+def check_cluster_memory(c: Campaign, client, scheduler: str) -> None:
+    """:func:`check_memory` for the worker of a running cluster with the most threads."""
+    threads = max(client.nthreads().values(), default=1)
+    check_memory(c, threads, "--scheduler", f"a worker at {scheduler} runs {threads} thread(s)")
+
+
 def check_workers(client, scheduler: str) -> None:
     """Every worker must run the client's boomdyn (same sources), else one line, exit 2."""
     mine = code_digest()
@@ -632,25 +788,36 @@ def check_workers(client, scheduler: str) -> None:
         )
 
 
-def execute(ctx: Context, out: Path, engine: Engine, batch: int | None = None, bar=None) -> int:
+def execute(
+    ctx: Context, out: Path, engine: Engine, batch: int | None = None, bar=None, counts=None
+) -> int:
     """Run every missing sample of the campaign into ``out``/parts; returns the batch size used
-    (0 when nothing was left). Finished batches are on disk the moment they finish."""
+    (0 when nothing was left). Finished batches are on disk the moment they finish. ``counts``
+    (a dict), if given, receives ``resumed`` (samples found finished) at once and ``ran``
+    (samples this call ran) as they finish."""
     c = ctx.campaign
-    _, done, run = read_parts(out, c)
+    _, done, run = read_parts(out, ctx)
     todo = [i for i in range(c.samples) if i not in done]
-    progress = Progress(out, c, run, bar=bar)
+    progress = Progress(out, ctx, run, bar=bar, resumed=c.samples - len(todo))
+    counts = {} if counts is None else counts
+    counts.update(resumed=progress.resumed, ran=0)
+
+    def finished(b: Batch, rows: list) -> None:
+        progress(b, rows)
+        counts["ran"] = progress.done
+
     if bar is not None:
-        bar.update(c.samples - len(todo))
+        bar.resume(progress.resumed)
     if not todo:
         return 0
     if batch is None:
-        per_sample = pilot(ctx, todo, progress)
+        per_sample = pilot(ctx, todo, finished)
         todo = todo[1:]
         batch = batch_size(per_sample, len(todo), engine.slots)
     batches = make_batches(todo, batch, first_bid=1)
     if batches:
-        engine.run(ctx, batches, progress, key=f"boomdyn-mc-{ctx.digest[:12]}-{run:03d}")
-    _, done, _ = read_parts(out, c)
+        engine.run(ctx, batches, finished, key=f"boomdyn-mc-{ctx.digest[:12]}-{run:03d}")
+    _, done, _ = read_parts(out, ctx)
     missing = c.samples - len(done)
     if missing:  # never expected: an engine that lost work says so instead of a short table
         raise EngineError(f"{missing} samples missing after the run")
@@ -726,13 +893,90 @@ def register_montecarlo(sub, add_common):
     p.set_defaults(func=cmd_montecarlo)
 
 
-def _bar(total: int):
-    if not sys.stderr.isatty():
-        return None
-    import tqdm
+#: shortest time between two progress lines when stderr is not a terminal [s]
+PLAIN_PROGRESS_S = 10.0
 
-    tqdm.tqdm.monitor_interval = 0  # no monitor thread (the local pool forks)
-    return tqdm.tqdm(total=total, unit="sample", file=sys.stderr, smoothing=0.1)
+
+class _TtyBar:
+    """tqdm's bar on a terminal."""
+
+    def __init__(self, total: int):
+        import tqdm
+
+        tqdm.tqdm.monitor_interval = 0  # no monitor thread (the local pool forks)
+        self.bar = tqdm.tqdm(total=total, unit="sample", file=sys.stderr, smoothing=0.1)
+
+    def resume(self, n: int) -> None:
+        self.bar.update(n)
+
+    def update(self, n: int) -> None:
+        self.bar.update(n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+class PlainProgress:
+    """Progress where stderr is no terminal (CI, nohup, a pipe, a log file): plain lines,
+    at most one per ``period`` [s] while samples finish, and one at the end.
+
+    ``montecarlo: 12 of 60 samples (20 %) after 31 s; 10 run now at 0.39 samples/s, 2 resumed``
+    """
+
+    def __init__(self, total: int, period: float = PLAIN_PROGRESS_S, clock=time.monotonic):
+        self.total, self.period, self.clock = total, period, clock
+        self.t0 = self.clock()
+        self.last = self.t0
+        self.resumed = self.ran = 0
+        self.shown = None  # the count the last line showed
+        self.closed = False
+
+    def resume(self, n: int) -> None:
+        """``n`` samples were finished by an earlier run (said at once, if any)."""
+        from boomdyn.study.mcstats import counted
+
+        self.resumed = n
+        if n:
+            print(
+                f"montecarlo: resuming: {n} of {counted(self.total, 'sample')} finished earlier; "
+                f"{self.total - n} to run",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def update(self, n: int) -> None:
+        self.ran += n
+        now = self.clock()
+        if now - self.last >= self.period:
+            self.last = now
+            self._line(now)
+
+    def _line(self, now: float) -> None:
+        from boomdyn.study.mcstats import counted
+
+        dt = now - self.t0
+        done = self.resumed + self.ran
+        self.shown = done
+        pct = 100.0 * done / self.total if self.total else 100.0
+        rate = f" at {self.ran / dt:.3g} samples/s" if dt > 0 and self.ran else ""
+        tail = f", {self.resumed} resumed" if self.resumed else ""
+        print(
+            f"montecarlo: {done} of {counted(self.total, 'sample')} ({pct:.0f} %) after "
+            f"{dt:.0f} s; {self.ran} run now{rate}{tail}",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            if self.shown != self.resumed + self.ran:  # the end, unless just said
+                self._line(self.clock())
+
+
+def _bar(total: int):
+    """A progress display on stderr: tqdm on a terminal, else :class:`PlainProgress`."""
+    return _TtyBar(total) if sys.stderr.isatty() else PlainProgress(total)
 
 
 def _check_files(args) -> None:
@@ -759,11 +1003,25 @@ def cmd_montecarlo(args) -> int:
         )
     out = Path(args.out) if args.out else Path("out") / c.name
     check_writable_dir(out, "--out")
+    workers = args.workers or (2 if args.scheduler else 1)
+    if args.scheduler in (None, "local"):  # one run per worker process at a time
+        from boomdyn.study.mcstats import counted
+
+        check_memory(
+            c, workers, "--workers", counted(workers, "worker process", "worker processes")
+        )
     _check_files(args)
     ctx = make_context(c, args.config, args.alas, args.urdf, args.backend)
     check_campaign(ctx)  # every input and arm valid, before anything is written
+    check_run_dir(out, ctx)  # a folder of another run: refused before it is taken
     signal.signal(signal.SIGTERM, terminate_as_exit)
-    engine = connect(args.scheduler, args.workers or (2 if args.scheduler else 1))
+    engine = connect(args.scheduler, workers)
+    if engine.client is not None and args.scheduler != "local":
+        try:
+            check_cluster_memory(c, engine.client, args.scheduler)
+        except BaseException:
+            engine.close()
+            raise
     with contextlib.ExitStack() as held:
         try:  # one writer per folder; a campaign continues its own earlier samples
             top = held.enter_context(OutputFolder(out, "boomdyn montecarlo", c.name, resume=True))
@@ -778,21 +1036,23 @@ def cmd_montecarlo(args) -> int:
 def _run_campaign(args, c, ctx, out, engine) -> int:
     """Run the campaign's missing samples on ``engine`` into ``out`` and write its outputs."""
     from boomdyn.study.mcreport import write_outputs
+    from boomdyn.study.mcstats import counted
 
     where = args.scheduler or f"{args.workers or 1} local worker process(es)"
     print(
-        f"boomdyn montecarlo {c.name}: {c.samples} samples x {len(c.arms)} arm(s) on {where} "
-        f"-> {out}/",
+        f"boomdyn montecarlo {c.name}: {counted(c.samples, 'sample')} x "
+        f"{counted(len(c.arms), 'arm')} on {where} -> {out}/",
         file=sys.stderr,
     )
     t0 = time.perf_counter()
     bar = _bar(c.samples)
+    counts: dict = {}
     try:
-        size = execute(ctx, out, engine, batch=args.batch_size, bar=bar)
+        size = execute(ctx, out, engine, batch=args.batch_size, bar=bar, counts=counts)
     except (KeyboardInterrupt, SystemExit):
-        _, done, _ = read_parts(out, c)
+        _, done, _ = read_parts(out, ctx)
         print(
-            f"\nmontecarlo: stopped; {len(done)} of {c.samples} samples are kept in "
+            f"\nmontecarlo: stopped; {len(done)} of {counted(c.samples, 'sample')} are kept in "
             f"{out}/parts; the same command continues",
             file=sys.stderr,
         )
@@ -804,11 +1064,14 @@ def _run_campaign(args, c, ctx, out, engine) -> int:
         if bar is not None:
             bar.close()
         engine.close()
-    table, done, _ = read_parts(out, c)
+    table, done, _ = read_parts(out, ctx)
     d = write_outputs(c, table, out, plots=not args.no_plots)
     wall = time.perf_counter() - t0
+    ran, resumed = counts.get("ran", 0), counts.get("resumed", 0)
+    earlier = f", {resumed} finished by an earlier run" if resumed else ""
     print(
-        f"montecarlo: {d['completed']} samples ({d['runs']} runs) in {wall:.1f} s, batch size "
+        f"montecarlo: {counted(ran, 'sample')} run in {wall:.1f} s{earlier}; the table holds "
+        f"{counted(d['completed'], 'sample')} ({counted(d['runs'], 'run')}), batch size "
         f"{size or '-'}; {out / 'report.md'}",
         file=sys.stderr,
     )
