@@ -339,3 +339,31 @@ def test_case_key_receiver_control_checked():
     with pytest.raises(ConfigError) as ei:
         parse_case({"name": "a", "receiver_control": "autopilot"}, "f.toml", "cases[0]")
     assert str(ei.value).startswith("f.toml: cases[0].receiver_control: must be one of")
+
+
+def test_a_fixed_design_is_flown_as_it_is(system, tr, monkeypatch):
+    """A design made once (``designed``) is flown about another aircraft's trim without being
+    designed again: the gain is the nominal one, the setpoint and feed-forward that trim's."""
+    from dataclasses import replace
+
+    from boomdyn.control.receiver_control import designed, resolve
+
+    K = designed(system, tr, ["station_keeping", "sas", "none"])["station_keeping"]
+    assert K.shape == (4, 16) and set(designed(system, tr, ["pilot", "sas"])) == set()
+    cfg = system.config
+    ra = cfg.receiver_aero
+    other = System.build(
+        replace(cfg, receiver_aero=replace(ra, Cmq=1.5 * ra.Cmq, CLa=1.1 * ra.CLa))
+    )
+    tr2 = trim(other, raise_on_failure=True)
+
+    def no_design(*a, **k):
+        raise AssertionError("designed again")
+
+    monkeypatch.setattr(design, "lqr_gain", no_design)
+    sk = resolve(other, tr2, "station_keeping", design=K).controller
+    assert np.array_equal(sk.K, K)
+    assert np.array_equal(sk.q_trim, tr2.q) and sk.a_trim[3] == tr2.inputs.receiver["thrust"]
+    monkeypatch.undo()
+    own = resolve(other, tr2, "station_keeping").controller  # designed for that aircraft
+    assert not np.allclose(own.K, K)

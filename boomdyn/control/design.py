@@ -101,10 +101,17 @@ def lqr_gain(dm: DesignModel) -> np.ndarray:
     return np.asarray(K)
 
 
-def station_keeping(system: System, tr: TrimResult) -> StationKeeping:
-    """The station-keeping autopilot for this trim (gain designed on the moving-EB model)."""
-    dm = design_model(system, tr, "moving")
-    K = lqr_gain(dm)
+def station_keeping_gain(system: System, tr: TrimResult) -> np.ndarray:
+    """The station-keeping autopilot's LQR gain (4, 16), designed on the moving-EB model of
+    this system about this trim (python-control; ~0.1 s once it is imported)."""
+    return lqr_gain(design_model(system, tr, "moving"))
+
+
+def station_keeping(system: System, tr: TrimResult, K=None) -> StationKeeping:
+    """The station-keeping autopilot flying about this trim: its setpoint and feed-forward are
+    the trim's, its gain ``K`` (4, 16) one designed before (e.g. once for a campaign, on its
+    nominal aircraft: :func:`station_keeping_gain`), or, if None, designed here for this trim."""
+    K = station_keeping_gain(system, tr) if K is None else np.array(K, dtype=float)
     r = tr.inputs.receiver
     a_trim = np.array([r["elevator"], r["aileron"], r["rudder"], r["thrust"]])
     return StationKeeping(

@@ -39,17 +39,34 @@ def check_mode(mode: str) -> str:
     return mode
 
 
-def resolve(system: System, tr: TrimResult, mode: str) -> ReceiverControl:
-    """Resolve ``mode`` for this system and trim (designs the controller: ~0.1 s for station
-    keeping, a few seconds for the pilot's crossover adjustment)."""
-    from boomdyn.control import design
+def resolve(system: System, tr: TrimResult, mode: str, design=None) -> ReceiverControl:
+    """Resolve ``mode`` for this system and trim. ``design``: a design made before (see
+    :func:`designed`), flown about this trim as it is; None designs the controller for this
+    system and trim (~0.1 s for station keeping, a few seconds for the pilot's crossover
+    adjustment)."""
+    from boomdyn.control import design as designs
 
     check_mode(mode)
     if mode == "station_keeping":
-        return ReceiverControl(mode, False, design.station_keeping(system, tr))
+        return ReceiverControl(mode, False, designs.station_keeping(system, tr, K=design))
     if mode == "pilot":
-        return ReceiverControl(mode, True, design.pilot(system, tr))
+        return ReceiverControl(mode, True, designs.pilot(system, tr))
     return ReceiverControl(mode, mode == "sas", None)
+
+
+def designed(system: System, tr: TrimResult, modes) -> dict:
+    """The designs of the receiver-control ``modes`` that a study fixes once (the station-keeping
+    gain), made for this system and trim: a campaign designs its controller once, on its
+    nominal aircraft, as an aircraft's own is designed, and each sample flies that design in
+    its sampled world (:func:`resolve` with ``design``). The pilot model adapts to the aircraft
+    it flies (McRuer's crossover law), so it has no fixed design here."""
+    from boomdyn.control import design as designs
+
+    out = {}
+    for mode in modes:
+        if check_mode(mode) == "station_keeping":
+            out[mode] = designs.station_keeping_gain(system, tr)
+    return out
 
 
 def linearize(
@@ -81,4 +98,4 @@ def linearize(
     return lm
 
 
-__all__ = ["RECEIVER_CONTROL", "ReceiverControl", "check_mode", "linearize", "resolve"]
+__all__ = ["RECEIVER_CONTROL", "ReceiverControl", "check_mode", "designed", "linearize", "resolve"]

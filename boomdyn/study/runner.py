@@ -59,11 +59,15 @@ def case_inputs(tr: TrimResult, case: Case) -> Inputs:
     )
 
 
-def case_controllers(system: System, tr: TrimResult, case: Case, *, alas=None) -> list:
+def case_controllers(
+    system: System, tr: TrimResult, case: Case, *, alas=None, designs=None
+) -> list:
     """The controllers of a case, in the order they run: how the receiver is flown
     (``case.receiver_control``: "sas" the configured augmentation, "none" nothing,
     "station_keeping" the autopilot, "pilot" the augmentation and the pilot), then the boom's
-    fuzzy ALAS (if the case has it on)."""
+    fuzzy ALAS (if the case has it on). ``designs``: controller designs made once for a whole
+    study (:func:`boomdyn.control.receiver_control.designed`), flown about this case's trim;
+    a mode without one is designed for this system and trim."""
     mode = case.receiver_control
     out = []
     if mode in ("sas", "pilot"):
@@ -71,7 +75,8 @@ def case_controllers(system: System, tr: TrimResult, case: Case, *, alas=None) -
     if mode in ("station_keeping", "pilot"):  # the linear design: imported only when flown so
         from boomdyn.control.receiver_control import resolve
 
-        out.append(resolve(system, tr, mode).controller)
+        design = (designs or {}).get(mode)
+        out.append(resolve(system, tr, mode, design=design).controller)
     if case.alas:
         from boomdyn.control.alas import load_alas
 
@@ -91,8 +96,10 @@ def run_case(
     rtol=1e-9,
     atol=1e-9,
     live=None,
+    designs=None,
 ) -> CaseRun:
-    """Simulate one case from the trimmed state (``wind``: extra sources, see ``simulate``).
+    """Simulate one case from the trimmed state (``wind``: extra sources, see ``simulate``;
+    ``designs``: controller designs fixed for a whole study, see :func:`case_controllers`).
 
     The case's environment (:mod:`boomdyn.study.environment`) adds its sources; a case in the
     tanker's wake starts from the trim in the wake (``tr`` if it is one, else trimmed here).
@@ -114,7 +121,7 @@ def run_case(
         inputs=case_inputs(tr, case),
         envelope=cfg.envelope,
         options=opts,
-        controllers=case_controllers(system, tr, case, alas=alas),
+        controllers=case_controllers(system, tr, case, alas=alas, designs=designs),
         wind=wind,
         progress=live,
     )
