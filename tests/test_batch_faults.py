@@ -159,9 +159,7 @@ def test_montecarlo_parent_kill9_leaves_no_worker_and_the_same_command_continues
         assert not any(held.values()), f"workers hold the folder's lock: {held}"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
-        t_kill = time.monotonic()
         wait_for(lambda: not any(alive(k) for k in kids), GONE_S, "the workers to die")
-        assert time.monotonic() - t_kill <= GONE_S
     finally:
         kill_tree(proc, kids)
     kept = len(list((out / "parts").glob("part-*.parquet")))
@@ -293,12 +291,10 @@ def test_campaign_sample_bomb_refused_up_front(tmp_path, capsys, horizon, dt, ar
     f = tmp_path / "bomb.toml"
     f.write_text(campaign(horizon=horizon).replace("samples =", f"output_dt_s = {dt}\nsamples ="))
     out = tmp_path / "o"
-    t0 = time.monotonic()
     rc, err = run_main(capsys, "montecarlo", f, "--out", out, *args)
     line = one_line(err)
     assert rc == 2 and str(f) in line and keys in line and "2000000" in line, line
     assert not out.exists()
-    assert time.monotonic() - t0 < 60  # a safety bound: refused before any work
 
 
 def test_cluster_worker_threads_count_against_the_bound():

@@ -32,6 +32,7 @@ import json
 import math
 import os
 import re
+import stat
 import sys
 import tempfile
 import time
@@ -614,8 +615,18 @@ def check_run_dir(out: Path, ctx: Context) -> None:
     f = out / "campaign.json"
     if os.path.lexists(f):
         try:
+            st = os.stat(f)
+        except FileNotFoundError:  # a dangling link: no manifest, as if absent
+            if (out / "parts").exists() or (out / "cases.parquet").exists():
+                raise ConfigError(str(f), "<file>", "a dangling link, not a run manifest") from None
+            return
+        except OSError as exc:
+            raise ConfigError(str(f), "<file>", f"unreadable: {exc.strerror}") from None
+        if not stat.S_ISREG(st.st_mode):  # a FIFO would block the read
+            raise ConfigError(str(f), "<file>", "not a regular file (a run manifest)")
+        try:
             old = json.loads(f.read_text())
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, RecursionError) as exc:
             why = getattr(exc, "strerror", None) or _first_line(exc)
             raise ConfigError(str(f), "<file>", f"unreadable run manifest: {why}") from None
         if not isinstance(old, dict):

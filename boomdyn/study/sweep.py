@@ -616,7 +616,11 @@ def read_journal(path: Path, sweep: Sweep, digest: str) -> tuple:
     of a case of this sweep (index and name), not ``lost``. A line cut short (a kill while it
     was written: only the last can be) or any other line is skipped; a later row of one case
     replaces an earlier one. The second item is '' or a short reason (another sweep's file)."""
+    import stat
+
     try:
+        if not stat.S_ISREG(os.lstat(path).st_mode):  # a link, FIFO, device: never ours
+            return {}, "not a regular file"
         with open(path, "rb") as fh:
             lines = fh.read().split(b"\n")
     except FileNotFoundError:
@@ -625,7 +629,7 @@ def read_journal(path: Path, sweep: Sweep, digest: str) -> tuple:
         return {}, f"unreadable ({exc.strerror})"
     try:
         head = json.loads(lines[0])
-    except ValueError:
+    except (ValueError, RecursionError):
         head = None
     if not isinstance(head, dict) or head.get("journal") != _JOURNAL_KIND:
         return {}, "not a rows journal of boomdyn sweep"
@@ -636,7 +640,7 @@ def read_journal(path: Path, sweep: Sweep, digest: str) -> tuple:
     for line in lines[1:-1]:  # the last item follows the last newline: empty, or a torn line
         try:
             d = json.loads(line)
-        except ValueError:
+        except (ValueError, RecursionError):
             continue
         if not isinstance(d, dict):
             continue
@@ -666,7 +670,7 @@ class RowJournal:
 
         self.path, self.names = Path(path), [c.name for c in sweep.scenario.cases]
         head = dict(journal=_JOURNAL_KIND, sweep=sweep.name, digest=digest, cases=len(self.names))
-        with atomic_writer(self.path) as fh:
+        with atomic_writer(self.path, sink_ok=False) as fh:  # a FIFO there: refused
             fh.write(json.dumps(head, sort_keys=True) + "\n")
             for k in sorted(known):
                 fh.write(self._line(k, known[k]))
