@@ -56,7 +56,7 @@ def engine_rate(ctx, make, out: Path) -> tuple:
             disp = dispatch_overhead(engine.client)
     finally:
         engine.close()
-    _, done, _ = read_parts(out, ctx.campaign)
+    _, done, _ = read_parts(out, ctx)
     assert len(done) == ctx.campaign.samples
     return wall, cpu_seconds() - c0, size, disp
 
@@ -111,7 +111,7 @@ def main():
         rows = run_batch(ctx, items)[:2]
         per_sample = (time.perf_counter() - t0) / len(items)
         t0 = time.perf_counter()
-        table, _, _ = read_parts(Path(d) / "local,_2_workers-0", c)
+        table, _, _ = read_parts(Path(d) / "local,_2_workers-0", ctx)
         with open(Path(d) / "cases.parquet", "wb") as fh:
             pq.write_table(table, fh)
         assemble = time.perf_counter() - t0
@@ -124,7 +124,7 @@ def main():
         rblob = pickle.dumps(rows)
         t0 = time.perf_counter()
         for _ in range(20):
-            write_part(Path(d) / "p.parquet", c, rows)
+            write_part(Path(d) / "p.parquet", ctx, rows)
         part = (time.perf_counter() - t0) / 20
         print(f"  one sample (2 runs) in-process, mean of {len(items)}: {per_sample * 1e3:8.1f} ms")
         print(f"  read {nparts} parts + write cases.parquet: {assemble * 1e3:8.1f} ms")
