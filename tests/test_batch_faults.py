@@ -341,10 +341,10 @@ def runs(tmp_path_factory):
 
 
 def test_torn_empty_and_foreign_part_files_are_named_set_aside_and_rerun(tmp_path, runs):
-    """Resume with a truncated, an empty, another campaign's, a metadata-less and a wrongly
-    named part file in parts/ (and two good parts removed): each is named in one stderr line and
-    renamed NAME.rejected (not deleted), their samples run again, and cases.parquet equals the
-    undisturbed run's; no traceback, exit 0."""
+    """Resume with a truncated, an empty, a damaged (same size), another campaign's, a
+    metadata-less and a wrongly named part file in parts/ (and a part removed): each is named
+    in one stderr line and renamed NAME.rejected (not deleted), their samples run again, and
+    cases.parquet equals the undisturbed run's; no traceback, exit 0."""
     import shutil
 
     import pyarrow.parquet as pq
@@ -361,10 +361,13 @@ def test_torn_empty_and_foreign_part_files_are_named_set_aside_and_rerun(tmp_pat
     (parts / names[3]).unlink()  # missing: simply run again
     foreign = sorted((d / "other" / "parts").glob("part-*.parquet"))[0]
     shutil.copy(foreign, parts / "part-007-000000.parquet")  # another campaign's samples
-    plain = pq.read_table(parts / names[4]).replace_schema_metadata(None)
+    plain = pq.read_table(parts / names[0]).replace_schema_metadata(None)
     pq.write_table(plain, parts / "part-008-000000.parquet")  # no campaign digest
-    shutil.copy(parts / names[4], parts / "part-x.parquet")  # not a part file name
-    bad = [names[1], names[2], "part-007-000000.parquet", "part-008-000000.parquet"]
+    shutil.copy(parts / names[0], parts / "part-x.parquet")  # not a part file name
+    damaged = bytearray((parts / names[4]).read_bytes())  # damaged, same size
+    damaged[50:150] = bytes(x ^ 0x5A for x in damaged[50:150])
+    (parts / names[4]).write_bytes(bytes(damaged))
+    bad = [names[1], names[2], names[4], "part-007-000000.parquet", "part-008-000000.parquet"]
     bad.append("part-x.parquet")
     p = subprocess.run(
         [*CLI, "montecarlo", str(d / "a.toml"), "--out", str(out), "--no-plots"],
@@ -380,7 +383,7 @@ def test_torn_empty_and_foreign_part_files_are_named_set_aside_and_rerun(tmp_pat
         assert (parts / f"{name}.rejected").exists() and not (parts / name).exists()
     assert "another campaign" in p.stderr and "unreadable" in p.stderr
     assert pq.read_table(out / "cases.parquet").equals(ref)
-    assert re.search(r"3 samples run in .*2 finished by an earlier run", p.stderr), p.stderr
+    assert re.search(r"4 samples run in .*1 finished by an earlier run", p.stderr), p.stderr
 
 
 # ------------------------------------------------------------------ defect 10: partial --config
@@ -407,13 +410,18 @@ def test_montecarlo_and_sweep_accept_a_partial_parameter_file(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ defect 11
-@pytest.mark.parametrize("text", ["[]", "null", '"x"', "5", "[1, 2"])
+@pytest.mark.parametrize(
+    "text", ["[]", "null", '"x"', "5", "[1, 2", "[" * 100_000 + "]" * 100_000, "fifo"]
+)
 def test_a_campaign_json_that_is_no_run_manifest_is_one_line(tmp_path, capsys, text):
     f = tmp_path / "c.toml"
     f.write_text(campaign(samples=2))
     out = tmp_path / "o"
     out.mkdir()
-    (out / "campaign.json").write_text(text)
+    if text == "fifo":  # a read would block for ever
+        os.mkfifo(out / "campaign.json")
+    else:
+        (out / "campaign.json").write_text(text)
     rc, err = run_main(capsys, "montecarlo", f, "--out", out)
     line = one_line(err)
     assert rc == 2 and "campaign.json" in line, line

@@ -257,6 +257,7 @@ def schema(c: Campaign):
 #: schema metadata of a part file: what campaign, and which context (:class:`Context` digest)
 PART_DIGEST_KEY = b"boomdyn.context_sha256"
 PART_CAMPAIGN_KEY = b"boomdyn.campaign"
+PART_ROWS_KEY = b"boomdyn.rows_sha256"  #: of the rows' values (:func:`rows_digest`)
 _PART_NAME = re.compile(r"part-(\d{3,})-(\d{6,})\.parquet")
 REJECTED_SUFFIX = ".rejected"
 
@@ -268,17 +269,26 @@ def part_schema(ctx: Context):
     )
 
 
+def rows_digest(table) -> bytes:
+    """sha256 (hex) of a table's values, row by row (floats by repr: exact)."""
+    text = json.dumps(table.to_pylist(), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest().encode()
+
+
 def write_part(path: Path, ctx: Context, rows: list) -> None:
-    """One finished batch's rows, atomically, with the campaign's name and context digest in
-    its schema metadata."""
+    """One finished batch's rows, atomically, with the campaign's name, the context digest and
+    the digest of the rows in its schema metadata, and a CRC of every page: a damaged byte is
+    found on reading (:func:`check_part`)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from boomdyn.base.io import atomic_writer
 
     table = pa.Table.from_pylist(rows, schema=part_schema(ctx))
+    meta = {**table.schema.metadata, PART_ROWS_KEY: rows_digest(table)}
+    table = table.replace_schema_metadata(meta)
     with atomic_writer(path, binary=True) as fh:
-        pq.write_table(table, fh)
+        pq.write_table(table, fh, write_page_checksum=True)
 
 
 def _first_line(exc) -> str:
@@ -296,7 +306,7 @@ def check_part(path: Path, ctx: Context):
     try:
         if path.is_symlink() or not path.is_file():
             return None, "not a regular file"
-        pf = pq.ParquetFile(path)
+        pf = pq.ParquetFile(path, page_checksum_verification=True)
         meta = pf.schema_arrow.metadata or {}
         got = meta.get(PART_DIGEST_KEY)
         if got is None:
@@ -313,6 +323,8 @@ def check_part(path: Path, ctx: Context):
         table = pf.read().replace_schema_metadata(None)
     except (pa.ArrowException, OSError, ValueError) as exc:
         return None, f"unreadable ({_first_line(exc)})"
+    if meta.get(PART_ROWS_KEY) != rows_digest(table):
+        return None, "its rows do not match their digest (a damaged file)"
     n_arms = len(arm_values(ctx.campaign))
     sample, arm = table["sample"], table["arm"]
     if table.num_rows and (
@@ -843,14 +855,15 @@ def register_campaigns(sub, add_common):
 
 def cmd_campaigns(args) -> int:
     from boomdyn.study.campaign import builtin_names, load_campaign
+    from boomdyn.study.mcstats import counted
 
     for n in builtin_names():
         c = load_campaign(n)
         pair = f", paired on {c.pair[0].label}" if c.pair else ""
         print(f"{n}  {c.title}")
         print(
-            f"    {c.samples} samples ({c.design}), {len(c.inputs)} inputs{pair}; "
-            f"horizon {c.horizon:g} s"
+            f"    {counted(c.samples, 'sample')} ({c.design}), {counted(len(c.inputs), 'input')}"
+            f"{pair}; horizon {c.horizon:g} s"
         )
     return 0
 
