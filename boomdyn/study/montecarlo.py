@@ -884,7 +884,14 @@ def register_montecarlo(sub, add_common):
         "montecarlo", help="run a Monte Carlo campaign (resumable; local processes or Dask)"
     )
     p.add_argument("campaign", help="built-in name (see 'boomdyn campaigns') or a .toml file")
-    p.add_argument("--out", metavar="DIR", help="output folder (default out/<campaign name>)")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output folder (default out/<campaign name>); the same command continues a run "
+        "cut short there (Ctrl-C, SIGTERM, kill -9: finished batches are kept in DIR/parts); a "
+        "part file that is not this campaign's, or damaged, is named, renamed NAME.rejected and "
+        "its samples run again",
+    )
     p.add_argument(
         "--samples",
         type=whole_number(1, 1_000_000),
