@@ -558,7 +558,10 @@ def test_auto_build_never_fails_the_install(monkeypatch, capsys):
     monkeypatch.setattr(aot.subprocess, "run", lambda *a, **k: Failed())
     assert aot.main(["--auto"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "No space left" in err[0] and "JIT will be used" in err[0], err
+    progress = [ln for ln in err if ln.startswith(("aot: compiling", "  ... aot: compiling"))]
+    failure = [ln for ln in err if ln not in progress]  # the build's start line, then its end
+    assert err[0].startswith("aot: compiling") and failure == err[-1:], err
+    assert "No space left" in err[-1] and "JIT will be used" in err[-1], err
     assert aot.main([]) == 1  # make aot: the failure is the exit status
     monkeypatch.setattr(jit, "find_build", lambda digest=None: ("x", "y", {}))
     monkeypatch.setattr(aot.subprocess, "run", lambda *a, **k: pytest.fail("built again"))

@@ -48,8 +48,8 @@ def test_rows_match_direct_runs_and_workers_do_not_change_bytes(tmp_path):
     the same case run directly (the grid is what it says)."""
     from boomdyn.analysis.trim import trim
     from boomdyn.sim.system import System
+    from boomdyn.study.batch import summary_row
     from boomdyn.study.runner import run_case
-    from boomdyn.study.sweep import summary_row
 
     f = tmp_path / "s.toml"
     f.write_text(GOOD)

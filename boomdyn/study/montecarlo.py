@@ -18,7 +18,7 @@ Resuming checks every part file before it is used: one that cannot be read (torn
 Parquet), that another campaign or context wrote (its digest), or whose columns or rows are not
 this campaign's is named in one line on stderr, renamed ``NAME.rejected`` (kept in the folder for
 its owner, never deleted) and its samples run again. Local worker processes die with the
-coordinator (``PR_SET_PDEATHSIG`` and a parent watchdog, :func:`boomdyn.study.sweep.
+coordinator (``PR_SET_PDEATHSIG`` and a parent watchdog, :func:`boomdyn.study.batch.
 bind_to_parent`) and close the folder locks they inherit, so after a ``kill -9`` of the
 coordinator the same command continues at once.
 """
@@ -43,6 +43,7 @@ import numpy as np
 
 from boomdyn.base.errors import ConfigError, TrimError
 from boomdyn.base.io import OutputFolder
+from boomdyn.study.batch import bind_to_parent, code_digest, summary_row
 from boomdyn.study.campaign import Campaign, assemble, sample_values
 
 TARGET_TASK_S = 1.5  #: aimed wall time of one task (batch of samples) [s]
@@ -182,8 +183,6 @@ def arm_values(c: Campaign) -> list:
 
 
 def _result_row(result, theta_trim: float, settle: float) -> dict:
-    from boomdyn.study.sweep import summary_row
-
     row = summary_row(result, theta_trim)
     late = np.abs(np.nan_to_num(result.nozzle_load_B[result.t >= settle]))
     for k, c in enumerate("xyz"):  # None: the run ended before settle_s
@@ -434,8 +433,6 @@ class Progress:
 
 def _worker_init(parent_pid: int):
     import signal
-
-    from boomdyn.study.sweep import bind_to_parent
 
     bind_to_parent(parent_pid)  # no inherited folder lock; dies with the coordinator
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the coordinator decides when to stop
@@ -746,21 +743,6 @@ def connect(scheduler: str | None, workers: int) -> Engine:
         ) from None
     check_workers(client, scheduler)
     return Engine(client=client)
-
-
-def code_digest() -> str:
-    """sha256 of boomdyn's and aero's Python sources and packaged data: a worker whose digest
-    differs from the client's would compute other numbers."""
-    import aero
-    import boomdyn
-
-    h = hashlib.sha256()
-    for pkg in (boomdyn, aero):
-        root = Path(pkg.__file__).parent
-        for f in sorted(root.rglob("*")):
-            if f.suffix in (".py", ".toml", ".urdf") and "__pycache__" not in f.parts:
-                h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes())
-    return h.hexdigest()
 
 
 def check_memory(c: Campaign, runs: int, flag: str, who: str) -> None:

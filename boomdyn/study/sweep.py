@@ -53,8 +53,6 @@ import math
 import multiprocessing
 import os
 import sys
-import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -63,6 +61,7 @@ import numpy as np
 from boomdyn.base.args import add_format_option, whole_number
 from boomdyn.base.errors import ConfigError
 from boomdyn.base.params import read_toml
+from boomdyn.study.batch import bind_to_parent, code_digest, summary_row
 from boomdyn.study.scenario import (
     CASE_DEFAULTS,
     MAX_SAMPLES_PER_RUN,
@@ -219,23 +218,6 @@ def load_sweep(path: str | Path) -> Sweep:
     return parse_sweep(read_toml(p), str(p))
 
 
-def summary_row(result, theta_trim: float) -> dict:
-    """The summary of one case result (units in the names); ``theta_trim`` [rad]."""
-    from boomdyn.study.runner import load_statistics
-
-    q = np.nan_to_num(result.q)
-    return dict(
-        status=result.status,
-        t_end_s=float(result.t[-1]),
-        switches=len(result.switches()),
-        **load_statistics(result),
-        peak_abs_dtheta_deg=float(np.max(np.abs(q[:, 1] - theta_trim)) * 180.0 / math.pi),
-        peak_abs_phi_deg=float(np.max(np.abs(q[:, 0])) * 180.0 / math.pi),
-        rhs_calls=int(result.nfev),
-        message=result.message,
-    )
-
-
 # ------------------------------------------------------------------ workers
 _STATE: dict = {}
 
@@ -294,51 +276,6 @@ def _death(exitcode) -> str:
         hint = " (as the kernel's OOM killer does)" if -exitcode == signal.SIGKILL else ""
         return f"worker process killed by {name}{hint}"
     return f"worker process ended with exit status {exitcode}"
-
-
-#: how often a worker checks that its parent is still there [s] (the fallback of PDEATHSIG)
-WATCHDOG_PERIOD_S = 0.5
-_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
-
-
-def bind_to_parent(parent_pid: int) -> None:
-    """Call first in a worker process: never hold what the parent holds, and die with it.
-
-    Closes the output folders' lock descriptors inherited by a fork
-    (:func:`boomdyn.base.io.release_inherited`: an ``flock`` is shared by every descriptor of
-    its open file, so a child keeping one would keep the folder locked after the parent died),
-    asks the kernel to SIGKILL this process when its parent ends (``prctl(PR_SET_PDEATHSIG)``,
-    Linux) and starts a daemon thread that ends the process when its parent pid is no longer
-    ``parent_pid`` (every platform; also covers a parent gone before the ``prctl``). A worker
-    has nothing of its own to save: its results are the parent's to write.
-
-    Parameters
-    ----------
-    parent_pid : the pid of the process that started this worker (``os.getpid()`` there)
-    """
-    import signal
-
-    from boomdyn.base.io import release_inherited
-
-    release_inherited()  # the output folder's lock stays the parent's alone
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        with contextlib.suppress(OSError, AttributeError):
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-    if os.getppid() != parent_pid:  # gone already (before the prctl took effect)
-        os._exit(1)
-    threading.Thread(
-        target=_watch_parent, args=(parent_pid,), name="boomdyn-parent-watchdog", daemon=True
-    ).start()
-
-
-def _watch_parent(parent_pid: int) -> None:
-    while True:
-        time.sleep(WATCHDOG_PERIOD_S)
-        if os.getppid() != parent_pid:  # re-parented: the parent is dead
-            os._exit(1)
 
 
 def _worker_main(conn, spawn_args, parent_pid: int) -> None:
@@ -513,12 +450,12 @@ def run_sweep(
     crash) costs only the case it was running, which is retried once in a new worker and then
     given up as a ``lost`` row (:func:`lost_row`) naming the reason; ``retried`` (a dict), if
     given, receives case index -> reason of each retry. Workers die with this process
-    (:func:`bind_to_parent`). ``known`` {case index: row} are rows of an earlier, interrupted
-    run of the same sweep: kept, not run again. ``on_row(k, row)`` is called with each new row
-    as it arrives (before ``progress``; the CLI appends it to the journal), ``progress(done,
-    total)`` then (known rows counted as done). On an interrupt (Ctrl-C, SIGTERM as SystemExit)
-    the rows finished so far, in case order with None for the others, are attached to the
-    exception as ``partial_rows``.
+    (:func:`boomdyn.study.batch.bind_to_parent`). ``known`` {case index: row} are rows of an
+    earlier, interrupted run of the same sweep: kept, not run again. ``on_row(k, row)`` is called
+    with each new row as it arrives (before ``progress``; the CLI appends it to the journal),
+    ``progress(done, total)`` then (known rows counted as done). On an interrupt (Ctrl-C,
+    SIGTERM as SystemExit) the rows finished so far, in case order with None for the others,
+    are attached to the exception as ``partial_rows``.
     """
     n = len(sweep.scenario.cases)
     args = (sweep, config, urdf, backend, alas_path)
@@ -571,9 +508,7 @@ def _file_bytes(path) -> bytes | None:
 def sweep_digest(sweep: Sweep, config=None, urdf=None, backend="pinocchio", alas_path=None):
     """sha256 of what a sweep's rows depend on: the sweep file's bytes, the parameter file, URDF
     and rule base (their bytes; None for the packaged ones), the backend and boomdyn's sources
-    (:func:`boomdyn.study.montecarlo.code_digest`). Not the number of workers."""
-    from boomdyn.study.montecarlo import code_digest
-
+    (:func:`boomdyn.study.batch.code_digest`). Not the number of workers."""
     h = hashlib.sha256()
     for part in (
         _file_bytes(sweep.source),
