@@ -506,3 +506,60 @@ def test_bad_engine_arguments_are_one_line_exit_2(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert code == 2 and len(err.splitlines()) == 1 and key in err, err
         assert not (tmp_path / "o").exists()
+
+
+FLOWN = """name = "flown"
+title = "flown receiver, sampled aircraft"
+horizon_s = 0.3
+samples = 3
+seed = 11
+[base]
+receiver_control = "station_keeping"
+[paired]
+key = "case.alas"
+[[inputs]]
+key = "scale.receiver_aero.Cmq"
+dist = "choice"
+values = [0.8, 1.2]
+[[inputs]]
+key = "params.friction.F0_N"
+dist = "uniform"
+low = 1200.0
+high = 1800.0
+"""
+
+
+def test_the_campaign_controller_is_designed_once_on_the_nominal_aircraft(monkeypatch):
+    """Every sample (and arm) flies the gain designed once on the nominal aircraft, whatever
+    its sampled Cmq and F0; none is designed again for a sample (the brief: what is sampled is
+    the world, not the design)."""
+    import tomllib
+
+    from boomdyn.control import design
+    from boomdyn.control.receiver_control import designed
+    from boomdyn.study import montecarlo as mc
+    from boomdyn.study import runner
+
+    c = parse_campaign(tomllib.loads(FLOWN), "<flown>")
+    ctx = mc.make_context(c)
+    monkeypatch.setitem(mc._CACHE, "designs", None)
+    gains, made = [], []
+    real_lqr, real_controllers = design.lqr_gain, runner.case_controllers
+    monkeypatch.setattr(design, "lqr_gain", lambda dm: made.append(1) or real_lqr(dm))
+
+    def spy(*a, **k):
+        out = real_controllers(*a, **k)
+        gains.extend(x.K for x in out if getattr(x, "name", "") == "station_keeping")
+        return out
+
+    monkeypatch.setattr(runner, "case_controllers", spy)
+    ctx = mc.with_designs(ctx)
+    assert made == [1] and set(ctx.designs) == {"station_keeping"}
+    for i, values in enumerate(sample_values(c, range(c.samples))):
+        rows = mc.run_sample(ctx, i, values)
+        assert {r["status"] for r in rows} <= {"completed", "disconnect"}, rows
+    assert made == [1], "a sample's controller was designed again"
+    assert len(gains) == 2 * c.samples
+    assert all(np.array_equal(K, ctx.designs["station_keeping"]) for K in gains)
+    system, tr, _ = mc.prepared(ctx, *mc.assemble(c, {}, ctx.config, ctx.alas)[1:], "nominal")
+    assert np.allclose(designed(system, tr, ["station_keeping"])["station_keeping"], gains[0])

@@ -87,6 +87,9 @@ class Context:
     urdf_text: str | None  #: None: the packaged URDF
     backend: str
     digest: str = ""  #: sha256 of all of the above (sample count excluded)
+    #: the controller designs every sample flies ({receiver-control mode: design}), made once
+    #: on the campaign's nominal aircraft (:func:`with_designs`); None: not made yet
+    designs: dict | None = None
 
 
 def make_context(campaign, config=None, alas=None, urdf=None, backend="pinocchio") -> Context:
@@ -128,7 +131,12 @@ def _version() -> str:
 
 
 # ------------------------------------------------------------------ one run (worker side)
-_CACHE: dict = {"digest": None, "systems": collections.OrderedDict(), "urdf": None}
+_CACHE: dict = {
+    "digest": None,
+    "systems": collections.OrderedDict(),
+    "urdf": None,
+    "designs": None,  # (context digest, designs) made in this process
+}
 _CACHE_SIZE = 8
 
 
@@ -174,6 +182,36 @@ def prepared(ctx: Context, cfg_table: dict, alas_table: dict, where: str):
     return out
 
 
+def with_designs(ctx: Context) -> Context:
+    """``ctx`` with the campaign's controller designs, made once on its nominal aircraft (the
+    parameter file and the campaign's overlays, no sampled value): a controller is designed
+    once, like the aircraft's own, and every sample flies that design in its sampled world
+    (about its own trim). Today that is the station-keeping autopilot's LQR gain; the other
+    receiver-control modes have no design to fix (:func:`boomdyn.control.receiver_control.
+    designed`)."""
+    if ctx.designs is not None:
+        return ctx
+    made = _CACHE["designs"]
+    if made is not None and made[0] == ctx.digest:  # made in this process already
+        return Context(**{**ctx.__dict__, "designs": made[1]})
+    from boomdyn.study.scenario import parse_case
+
+    c = ctx.campaign
+    modes = set()
+    for _, pair in arm_values(c):
+        case_t, _, _ = assemble(c, dict(pair), ctx.config, ctx.alas)
+        modes.add(parse_case(case_t, c.source, "base", name="nominal").receiver_control)
+    designs: dict = {}
+    if "station_keeping" in modes:
+        from boomdyn.control.receiver_control import designed
+
+        _, cfg_t, alas_t = assemble(c, {}, ctx.config, ctx.alas)
+        system, tr, _ = prepared(ctx, cfg_t, alas_t, "the nominal aircraft")
+        designs = designed(system, tr, sorted(modes))
+    _CACHE["designs"] = (ctx.digest, designs)
+    return Context(**{**ctx.__dict__, "designs": designs})
+
+
 def arm_values(c: Campaign) -> list:
     """[(arm index, {pair label: value})]: one arm without a pairing."""
     if c.pair is None:
@@ -208,6 +246,7 @@ def run_sample(ctx: Context, i: int, values: dict) -> list:
     from boomdyn.study.scenario import Scenario, parse_case
 
     c = ctx.campaign
+    ctx = with_designs(ctx)  # a context made by hand: the designs once per process
     scen = Scenario(c.name, c.title, c.horizon, c.output_dt, ("fz_N",), (), c.source)
     rows = []
     for arm, pair in arm_values(c):
@@ -217,7 +256,7 @@ def run_sample(ctx: Context, i: int, values: dict) -> list:
             case_t, cfg_t, alas_t = assemble(c, {**values, **pair}, ctx.config, ctx.alas)
             case = parse_case(case_t, c.source, where, name=f"s{i}a{arm}")
             system, tr, alas = prepared(ctx, cfg_t, alas_t, where)
-            run = run_case(system, tr, scen, case, alas=alas)
+            run = run_case(system, tr, scen, case, alas=alas, designs=ctx.designs)
             row.update(_result_row(run.result, float(tr.q[1]), c.settle))
             del run  # one run's samples in memory at a time (check_memory counts on it)
         except ConfigError as exc:
@@ -801,6 +840,7 @@ def execute(
     (a dict), if given, receives ``resumed`` (samples found finished) at once and ``ran``
     (samples this call ran) as they finish."""
     c = ctx.campaign
+    ctx = with_designs(ctx)  # before any sample: the workers fly these designs
     _, done, run = read_parts(out, ctx)
     todo = [i for i in range(c.samples) if i not in done]
     progress = Progress(out, ctx, run, bar=bar, resumed=c.samples - len(todo))
@@ -1026,6 +1066,7 @@ def cmd_montecarlo(args) -> int:
     _check_files(args)
     ctx = make_context(c, args.config, args.alas, args.urdf, args.backend)
     check_campaign(ctx)  # every input and arm valid, before anything is written
+    ctx = with_designs(ctx)  # the controllers, designed once for every sample
     check_run_dir(out, ctx)  # a folder of another run: refused before it is taken
     signal.signal(signal.SIGTERM, terminate_as_exit)
     engine = connect(args.scheduler, workers)
