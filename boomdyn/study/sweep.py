@@ -223,21 +223,31 @@ _STATE: dict = {}
 
 
 def prepare(sweep: Sweep, config, urdf, backend: str, alas_path) -> dict:
-    """Build (and so validate) the system, trim it and load the ALAS, once per process for these
-    arguments (deterministic: every process gets the same trim bit for bit). Returns the state."""
+    """Build (and so validate) the system, trim it, load the ALAS and design the controllers its
+    cases fly (:func:`boomdyn.control.receiver_control.designed`: once for the sweep, not per
+    case), once per process for these arguments (deterministic: every process gets the same
+    trim and gains bit for bit). Returns the state."""
     args = (sweep, config, urdf, backend, alas_path)
     if _STATE.get("args") == args:
         return _STATE
     from boomdyn.analysis.trim import trim
     from boomdyn.control.alas import load_alas
+    from boomdyn.control.receiver_control import designed
     from boomdyn.sim.system import System
 
     system = System.build(config, urdf, backend=backend)
     ba = system.config.boom_aero
     alas = load_alas(alas_path, rate_limits=(ba.elevator.rate_limit, ba.rudder.rate_limit))
+    tr = trim(system, raise_on_failure=True)
+    modes = sorted({c.receiver_control for c in sweep.scenario.cases})
     _STATE.clear()
     _STATE.update(
-        args=args, sweep=sweep, system=system, alas=alas, trim=trim(system, raise_on_failure=True)
+        args=args,
+        sweep=sweep,
+        system=system,
+        alas=alas,
+        trim=tr,
+        designs=designed(system, tr, modes),
     )
     return _STATE
 
@@ -246,7 +256,10 @@ def _run_one(k: int) -> dict:
     from boomdyn.study.runner import run_case
 
     sw, tr = _STATE["sweep"], _STATE["trim"]
-    run = run_case(_STATE["system"], tr, sw.scenario, sw.scenario.cases[k], alas=_STATE["alas"])
+    case = sw.scenario.cases[k]
+    run = run_case(
+        _STATE["system"], tr, sw.scenario, case, alas=_STATE["alas"], designs=_STATE["designs"]
+    )
     return summary_row(run.result, float(tr.q[1]))
 
 
