@@ -35,6 +35,7 @@ from boomdyn.sim.protocols import (
     describe,
     is_continuous,
     is_sampled,
+    real_array,
     real_number,
 )
 
@@ -326,19 +327,11 @@ def command_value(plug, ch, value, t: float, finite_state=True) -> float:
 def _state_vector(plug, raw, n: int, method: str, t: float) -> np.ndarray:
     """A continuous controller's returned state vector (initial state or derivatives), checked:
     real numbers, shape (n,) (a scalar for one state), finite."""
-    x = raw
-    if type(x) is not np.ndarray or x.dtype != np.float64:
-        try:
-            x = np.asarray(raw)
-        except Exception:  # an object numpy cannot take at all
-            x = np.asarray(None)
-        if x.dtype.kind not in "fiu":
-            raise _fault(
-                plug.who,
-                f"returned {type(raw).__name__} for {method}(), expected {n} real numbers",
-                t,
-            )
-        x = x.astype(float)
+    x = real_array(raw)
+    if x is None:
+        raise _fault(
+            plug.who, f"returned {type(raw).__name__} for {method}(), expected {n} real numbers", t
+        )
     if x.shape != (n,):
         if x.size == n and x.ndim <= 1:
             x = x.reshape(n)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from boomdyn.sim.protocols import PluginError, WindSource, describe
+from boomdyn.sim.protocols import PluginError, WindSource, describe, real_array
 
 
 @dataclass(frozen=True)
@@ -98,20 +98,18 @@ def _wind_values(who: str, what: str, raw, shape, t: float) -> np.ndarray:
     """A user's source's returned wind (or gust rates) as a float array of ``shape``, checked:
     real numbers (a complex, bool, string or object result is refused, never truncated), the
     shape, finite; else PluginError naming the source and the time."""
-    w = raw
-    if type(w) is not np.ndarray or w.dtype != np.float64:
+    w = real_array(raw)
+    if w is None:
         try:
-            w = np.asarray(raw)
+            dt = np.asarray(raw).dtype
         except Exception:  # an object numpy cannot take at all
-            w = np.asarray(None)
-        if w.dtype.kind not in "fiu":
-            kind = f"{w.dtype} values" if w.dtype.kind in "cbUS" else type(raw).__name__
-            unit = "rad/s" if what == "gust_rates_R" else "m/s"
-            raise PluginError(
-                f"{who}: {what} returned {kind} at t = {t:.9g} s, expected real numbers of "
-                f"shape {shape} [{unit}]"
-            )
-        w = w.astype(float)
+            dt = None
+        kind = f"{dt} values" if dt is not None and dt.kind in "cbUS" else type(raw).__name__
+        unit = "rad/s" if what == "gust_rates_R" else "m/s"
+        raise PluginError(
+            f"{who}: {what} returned {kind} at t = {t:.9g} s, expected real numbers of "
+            f"shape {shape} [{unit}]"
+        )
     if w.shape != shape:
         if shape == (3,) and w.size == 3:
             w = w.reshape(3)

@@ -53,6 +53,18 @@ CHANNELS = (
 COMMAND_KINDS = ("rate", "position")
 
 
+def real_array(raw) -> np.ndarray | None:
+    """What a plug-in returned as a float64 array, or None if it is not real numbers (complex,
+    bool, text, objects numpy cannot take: refused by the caller, never truncated)."""
+    if type(raw) is np.ndarray and raw.dtype == np.float64:
+        return raw
+    try:
+        x = np.asarray(raw)
+    except Exception:  # an object numpy cannot take at all
+        return None
+    return x.astype(float) if x.dtype.kind in "fiu" else None
+
+
 @dataclass(frozen=True)
 class Measurement:
     """What a controller sees at time ``t`` (SI, radians; frames in the names).
