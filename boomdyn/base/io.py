@@ -240,6 +240,16 @@ def json_text(obj, *, sort_keys: bool = True) -> str:
     return json.dumps(clean, indent=2, sort_keys=sort_keys, allow_nan=False) + "\n"
 
 
+def json_line(obj) -> str:
+    """:func:`json_text` of ``obj`` on one line (compact, keys sorted, a final newline): a line
+    of a JSON Lines file, as strict as every other JSON boomdyn writes."""
+    bad: dict = {}
+    clean = _plain(obj, "", bad)
+    if bad:
+        clean = {"value": clean, "non_finite": bad}
+    return json.dumps(clean, sort_keys=True, allow_nan=False, separators=(",", ":")) + "\n"
+
+
 def json_list_text(texts: list) -> str:
     """:func:`json_text` of a list of objects (dicts) from each one's :func:`json_text`: the same
     bytes, without encoding again what a caller already encoded (a run's summary grows by a row

@@ -614,12 +614,12 @@ class RowJournal:
     (which :func:`read_journal` skips)."""
 
     def __init__(self, path: Path, sweep: Sweep, digest: str, known: dict):
-        from boomdyn.base.io import atomic_writer
+        from boomdyn.base.io import atomic_writer, json_line
 
         self.path, self.names = Path(path), [c.name for c in sweep.scenario.cases]
         head = dict(journal=_JOURNAL_KIND, sweep=sweep.name, digest=digest, cases=len(self.names))
         with atomic_writer(self.path, sink_ok=False) as fh:  # a FIFO there: refused
-            fh.write(json.dumps(head, sort_keys=True) + "\n")
+            fh.write(json_line(head))
             for k in sorted(known):
                 fh.write(self._line(k, known[k]))
         flags = os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC | getattr(os, "O_NOFOLLOW", 0)
@@ -629,8 +629,9 @@ class RowJournal:
             raise OSError(exc.errno, exc.strerror, str(self.path)) from None
 
     def _line(self, k: int, row: dict) -> str:
-        d = dict(case=k, name=self.names[k], row=_encode_row(row))
-        return json.dumps(d, sort_keys=True, allow_nan=False) + "\n"
+        from boomdyn.base.io import json_line
+
+        return json_line(dict(case=k, name=self.names[k], row=_encode_row(row)))
 
     def append(self, k: int, row: dict) -> None:
         data = self._line(k, row).encode()
