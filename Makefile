@@ -42,7 +42,8 @@ venv: $(DEV_STAMP)
 test: $(DEV_STAMP)
 	$(BIN)/ruff check .
 	$(AOT_AUTO)
-	BOOMDYN_TREE_CHECK=1 $(BIN)/python -m pytest -q
+	BOOMDYN_TREE_CHECK=1 BOOMDYN_BUILDS_EXPECTED=$$(command -v g++ > /dev/null && echo 1) \
+		$(BIN)/python -m pytest -q
 	BOOMDYN_TREE_CHECK=1 BOOMDYN_NO_AOT=1 $(BIN)/python -m pytest -q $(JIT_TESTS)
 
 test-slow: $(DEV_STAMP)

@@ -189,3 +189,102 @@ def test_pruning_a_users_cache_folder_removes_only_boomdyns_own(tmp_path, monkey
         assert (d / "keep.txt").read_text() == "mine"
     for f in user_files:
         assert f.read_text() == "[1, 2]"
+
+
+@pytest.mark.skipif(
+    os.environ.get("BOOMDYN_BUILDS_EXPECTED") != "1",
+    reason="only where make test ran the builds on a machine with a compiler",
+)
+def test_make_built_and_validated_both_builds():
+    """``make test`` builds the shim and the kernels before the suite (never failing the
+    install); on a machine with a compiler both must be there, valid for this tree: else the
+    tests that need a real build would skip, and a build that no longer validates would go
+    unseen."""
+    assert native.find() is not None, "no valid Pinocchio shim build"
+    assert jit.find_build() is not None, "no valid AOT kernel build of this tree"
+
+
+NUMBA_PROBE = """
+import sys
+from boomdyn.base import jit
+jit.prepare_numba()
+import numba
+
+@numba.njit(cache=True)
+def probe(x):
+    return 3.0 * x + 1.0
+
+print(probe(2.0))
+"""
+
+
+@pytest.mark.skipif(not jit.HAVE_NUMBA, reason="numba not installed")
+def test_a_damaged_numba_cache_is_compiled_again_not_loaded(tmp_path):
+    """numba's cache files carry their SHA-256: a truncated or same-size corrupted data or
+    index file is read as missing (compiled again and rewritten), never loaded (it crashed every
+    command with SIGILL or a pickle traceback)."""
+    mod = tmp_path / "probe_mod.py"
+    mod.write_text(NUMBA_PROBE)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+
+    def run():
+        p = subprocess.run(
+            [sys.executable, str(mod)], env=env, capture_output=True, text=True, timeout=300
+        )
+        assert p.returncode == 0 and p.stdout.split() == ["7.0"], (p.returncode, p.stderr[-800:])
+
+    run()  # compiles and caches
+    data = sorted((tmp_path / "cache").rglob("*.nbc"))
+    index = sorted((tmp_path / "cache").rglob("*.nbi"))
+    assert data and index
+    for damage in (_corrupt_same_size, _truncate):
+        for f in (*data, *index):
+            damage(f)
+            run()  # compiled again, the file rewritten whole
+            assert jit._unsealed(f.read_bytes()) is not None
+
+
+def test_cache_reads_never_block_on_a_fifo(tmp_path, monkeypatch):
+    """A FIFO where a build's record, table or module should be is not a build: nothing waits
+    on it (every command hung on a FIFO at the shim's record)."""
+    from boomdyn.base.cache import read_regular
+
+    monkeypatch.setenv("BOOMDYN_NATIVE_DIR", str(tmp_path))
+    monkeypatch.setenv("BOOMDYN_AOT_DIR", str(tmp_path))
+    monkeypatch.setattr(native, "identity", lambda: "0123456789abcdef")
+    monkeypatch.setattr(native, "_DISABLED", False)
+    shim = native.build_path("0123456789abcdef")
+    shim.write_bytes(b"x" * 1000)
+    os.mkfifo(native._record_path(shim))
+    assert native.installed_identity() is None and not native._ours(shim)
+    os.mkfifo(tmp_path / f"{jit.module_name('f' * 16)}.json")
+    assert jit.find_build("f" * 16) is None
+    assert read_regular(native._record_path(shim)) is None
+    assert native.prune(native.build_path("c" * 16), keep=0) == []
+
+
+def test_shim_pruning_spares_files_its_records_do_not_vouch_for(tmp_path, monkeypatch):
+    monkeypatch.setenv("BOOMDYN_NATIVE_DIR", str(tmp_path))
+    mine = native.build_path("a" * 16)
+    mine.write_bytes(b"the user's own file")
+    native._record_path(mine).write_text('{"sha256": "not-the-hash", "size": 19}')
+    folder = native.build_path("d" * 16)
+    folder.mkdir()
+    native._record_path(folder).write_text('{"sha256": "x"}')
+    old = native.build_path("b" * 16)
+    old.write_bytes(b"an old build")
+    native._write_record(old)
+    assert native.prune(native.build_path("c" * 16), keep=0) == [old]
+    assert mine.read_bytes() == b"the user's own file" and folder.is_dir()
+    assert native._record_path(mine).exists() and native._record_path(folder).exists()
+
+
+def test_numba_pruning_leaves_a_users_files_inside_boomdyns_folders(tmp_path):
+    d = tmp_path / "numba" / ("1" * 16)
+    (d / "sub").mkdir(parents=True)
+    (d / jit.NUMBA_CACHE_MARK).touch()
+    (d / "sub" / "f-12.py311.nbi").write_bytes(b"i")
+    (d / "sub" / "f-12.py311.1.nbc").write_bytes(b"d")
+    (d / "notes.txt").write_text("mine")
+    jit._remove_numba_files(d)
+    assert sorted(p.name for p in d.rglob("*")) == ["notes.txt"]

@@ -14,3 +14,25 @@ def cache_dir() -> Path:
         return Path(os.environ["BOOMDYN_AOT_DIR"])
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "boomdyn"
+
+
+def read_regular(path) -> bytes | None:
+    """The bytes of ``path`` if it is a regular file (not a link, FIFO, device or folder), else
+    None: what a cache holds is read without ever blocking on a FIFO put in its place."""
+    import stat
+
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC | os.O_NOFOLLOW)
+    except OSError:
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        chunks = []
+        while chunk := os.read(fd, 1 << 20):
+            chunks.append(chunk)
+        return b"".join(chunks)
+    except OSError:
+        return None
+    finally:
+        os.close(fd)

@@ -23,6 +23,7 @@ numba compiles. Where they come from, in order:
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -32,7 +33,7 @@ import sys
 import types
 from pathlib import Path
 
-from boomdyn.base.cache import cache_dir
+from boomdyn.base.cache import cache_dir, read_regular
 
 _NO_NUMBA = bool(os.environ.get("BOOMDYN_NO_NUMBA"))
 _NO_AOT = _NO_NUMBA or bool(os.environ.get("BOOMDYN_NO_AOT"))
@@ -91,9 +92,10 @@ def find_build(digest: str | None = None):
     concurrent builds leave one complete pair."""
     name = module_name(digest or source_hash())
     d = cache_dir()
+    raw = read_regular(d / f"{name}.json")  # never a FIFO's blocking read
     try:
-        table = json.loads((d / f"{name}.json").read_text())
-    except (OSError, ValueError):
+        table = json.loads(raw) if raw is not None else None
+    except ValueError:
         return None
     if not isinstance(table, dict) or not table.get("validated"):
         return None
@@ -109,9 +111,11 @@ def find_build(digest: str | None = None):
 BUILD_FILES = ("module_file", "checker_file", "entries_file")
 
 
-def file_digest(path) -> str:
-    """SHA-256 (hex) of the bytes of file ``path``."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+def file_digest(path) -> str | None:
+    """SHA-256 (hex) of the bytes of regular file ``path``; None if it is none (missing, a
+    link, a FIFO, a device)."""
+    data = read_regular(path)
+    return None if data is None else hashlib.sha256(data).hexdigest()
 
 
 def _files_intact(d: Path, table: dict) -> bool:
@@ -126,10 +130,7 @@ def _files_intact(d: Path, table: dict) -> bool:
         if not table.get(key) and key != "module_file":
             continue
         path = d / str(table.get(key))
-        try:
-            if path.parent != d or digests.get(key) != file_digest(path):
-                return False
-        except OSError:
+        if path.parent != d or digests.get(key) is None or digests.get(key) != file_digest(path):
             return False
     return True
 
@@ -226,6 +227,7 @@ def prepare_numba() -> None:
     if _NUMBA_READY:
         return
     _NUMBA_READY.append(True)
+    seal_numba_cache()
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     d = cache_dir() / "numba" / source_hash()
@@ -243,6 +245,81 @@ def prepare_numba() -> None:
         config.CACHE_DIR = str(d)
 
 
+#: the end of a sealed numba cache file: this mark, then the SHA-256 of everything before it
+_SEAL = b"\nboomdyn-sha256:"
+
+
+def _sealed(payload: bytes) -> bytes:
+    return payload + _SEAL + hashlib.sha256(payload).digest()
+
+
+def _unsealed(raw: bytes | None) -> bytes | None:
+    """The payload of a sealed cache file, or None if it is not one or its bytes are not the
+    ones sealed (truncated, corrupted, written without a seal)."""
+    n = len(_SEAL) + 32
+    if raw is None or len(raw) < n or raw[-n:-32] != _SEAL:
+        return None
+    payload = raw[:-n]
+    return payload if hashlib.sha256(payload).digest() == raw[-32:] else None
+
+
+def seal_numba_cache() -> None:
+    """numba's on-disk cache, checked: each index and data file numba writes carries the SHA-256
+    of its bytes, and a file that does not match (truncated, corrupted at the same size, written
+    by another program) is read as missing, so numba compiles the function again and rewrites it,
+    instead of loading damaged machine code (a damaged data file crashed every command with an
+    illegal instruction, a truncated one with a pickle traceback). numba's own load and save
+    (``numba.core.caching.IndexDataCacheFile``), with the check added; left as numba has them
+    where that class is not the one this was written for (numba 0.59 to 0.6x)."""
+    import io
+    import pickle
+
+    try:
+        from numba.core import caching
+    except ImportError:
+        return
+    cls = getattr(caching, "IndexDataCacheFile", None)
+    needed = ("_save_index", "_load_index", "_save_data", "_load_data", "_open_for_write")
+    if cls is None or getattr(cls, "_boomdyn_sealed", False):
+        return
+    if not all(hasattr(cls, a) for a in (*needed, "_dump", "_data_path")):
+        return
+
+    def _save_index(self, overloads):
+        payload = pickle.dumps(self._version, protocol=-1) + self._dump(
+            (self._source_stamp, overloads)
+        )
+        with self._open_for_write(self._index_path) as f:
+            f.write(_sealed(payload))
+
+    def _load_index(self):
+        payload = _unsealed(read_regular(self._index_path))
+        if payload is None:  # missing or damaged: an empty index (compiled, then rewritten)
+            return {}
+        f = io.BytesIO(payload)
+        try:
+            if pickle.load(f) != self._version:
+                return {}
+            stamp, overloads = pickle.loads(f.read())
+        except Exception:  # sealed by us, yet unreadable: as missing
+            return {}
+        return overloads if stamp == self._source_stamp else {}
+
+    def _save_data(self, name, data):
+        with self._open_for_write(self._data_path(name)) as f:
+            f.write(_sealed(self._dump(data)))
+
+    def _load_data(self, name):
+        payload = _unsealed(read_regular(self._data_path(name)))
+        if payload is None:  # numba's load() takes an OSError for a missing entry
+            raise OSError(f"damaged or unsealed numba cache entry {name}")
+        return pickle.loads(payload)
+
+    for f in (_save_index, _load_index, _save_data, _load_data):
+        setattr(cls, f.__name__, f)
+    cls._boomdyn_sealed = True
+
+
 #: the file that marks a numba cache folder as boomdyn's (pruning removes no other folder)
 NUMBA_CACHE_MARK = ".boomdyn-numba-cache"
 
@@ -252,7 +329,6 @@ def _prune_numba_caches(current: Path) -> None:
     :data:`NUMBA_CACHES_KEPT`: only folders named as a source hash and marked as boomdyn's
     (:data:`NUMBA_CACHE_MARK`); whatever else a user keeps beside them is never touched."""
     import re
-    import shutil
 
     ours = re.compile(r"[0-9a-f]{16}")
     try:
@@ -269,7 +345,24 @@ def _prune_numba_caches(current: Path) -> None:
     except OSError:
         return
     for p in others[NUMBA_CACHES_KEPT:]:
-        shutil.rmtree(p, ignore_errors=True)
+        _remove_numba_files(p)
+
+
+def _remove_numba_files(folder: Path) -> None:
+    """Remove numba's cache files (index, data, their temporaries) and the mark from one of
+    boomdyn's cache folders, then the folders left empty: anything else in it stays."""
+    import re
+
+    numba_file = re.compile(r".+\.(nbi|nbc)(\.tmp\.[0-9a-f]+)?")
+    for root, _dirs, files in os.walk(folder, topdown=False):
+        for name in files:
+            f = Path(root, name)
+            ours = numba_file.fullmatch(name) or f == folder / NUMBA_CACHE_MARK
+            if ours and not f.is_symlink():
+                with contextlib.suppress(OSError):
+                    f.unlink()
+        with contextlib.suppress(OSError):
+            os.rmdir(root)  # only if empty
 
 
 def jit_dispatcher(fn):

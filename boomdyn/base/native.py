@@ -26,7 +26,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
-from boomdyn.base.cache import cache_dir
+from boomdyn.base.cache import cache_dir, read_regular
 from boomdyn.base.heartbeat import heartbeat
 
 SOURCE = Path(__file__).with_name("pinshim.cpp")
@@ -104,19 +104,28 @@ def _intact(path: Path) -> bool:
     written after it (the bytes are always hashed, ~2 ms: neither a truncated nor a same-size
     corrupted file is ever handed to the dynamic loader, whose failure on a damaged ELF file is
     a bus error or an illegal instruction, not an exception)."""
+    rec = _record(path)
+    if rec is None:
+        return False
+    data = read_regular(path)
+    return data is not None and rec.get("size") == len(data) and _matches(rec, data)
+
+
+def _record(path: Path) -> dict | None:
+    """The install record beside build ``path`` (a regular file holding a JSON object), or
+    None."""
     import json
 
+    raw = read_regular(_record_path(path))
     try:
-        rec = json.loads(_record_path(path).read_text())
-        st = path.stat()
-    except (OSError, ValueError):
-        return False
-    if not isinstance(rec, dict) or rec.get("size") != st.st_size:
-        return False
-    try:
-        return rec.get("sha256") == hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
-        return False
+        rec = json.loads(raw) if raw is not None else None
+    except ValueError:
+        return None
+    return rec if isinstance(rec, dict) else None
+
+
+def _matches(rec: dict, data: bytes) -> bool:
+    return rec.get("sha256") == hashlib.sha256(data).hexdigest()
 
 
 def installed_identity() -> str | None:
@@ -305,18 +314,15 @@ assert all(np.array_equal(d.f[i].vector, d2.f[i].vector) for i in range(m.njoint
 
 
 def _ours(f: Path) -> bool:
-    """Whether ``f`` is a shim build that boomdyn installed: named as one, with its record."""
-    import json
+    """Whether ``f`` is a shim build that boomdyn installed: named as one, a regular file whose
+    bytes are those its record vouches for (a file of the user's of that name is not)."""
     import re
 
     suffix = re.escape(importlib.machinery.EXTENSION_SUFFIXES[0])
-    if not re.fullmatch(rf"pinshim_[0-9a-f]{{16}}{suffix}", f.name) or f.is_symlink():
+    if not re.fullmatch(rf"pinshim_[0-9a-f]{{16}}{suffix}", f.name):
         return False
-    try:
-        rec = json.loads(_record_path(f).read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(rec, dict) and "sha256" in rec
+    rec, data = _record(f), read_regular(f)
+    return rec is not None and data is not None and _matches(rec, data)
 
 
 def prune(current: Path, keep: int = KEEP_BUILDS) -> list:

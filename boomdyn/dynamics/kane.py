@@ -307,9 +307,14 @@ def _digest(src: str) -> str:
 def _cached_source(path) -> str | None:
     """The generated source cached at ``path`` if its closing digest vouches for every byte
     before it, else None (missing, truncated, corrupted or foreign: derived again)."""
+    from boomdyn.base.cache import read_regular
+
+    raw = read_regular(path)  # never a FIFO's blocking read
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError):
+        text = raw.decode() if raw is not None else None
+    except UnicodeDecodeError:
+        return None
+    if text is None:
         return None
     body, sep, tail = text.rstrip("\n").rpartition("\n" + _DIGEST_MARK)
     if not sep or tail != _digest(body):

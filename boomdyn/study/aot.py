@@ -450,7 +450,7 @@ def replay(path) -> list:
         module, name = key.split(":")
         w = getattr(importlib.import_module(module), name)
         g = getattr(w, "__globals__", {})
-        if "_aot" not in g:
+        if getattr(w, "__boomdyn_aot__", None) is None or "_jit" not in g:
             bad.append(f"{key} (not served by the AOT build)")
             continue
         fallback, g["_jit"] = g["_jit"], lambda: _refuse
@@ -557,11 +557,14 @@ KEEP_BUILDS = 4
 def _table_of(t: Path) -> dict | None:
     """The table of an AOT build that boomdyn installed at ``t`` (named as one, a JSON object
     with its source hash and the files it names), or None: anything else is not ours."""
-    if not re.fullmatch(r"boomdyn_kernels_[0-9a-f]{16}\.json", t.name) or t.is_symlink():
+    if not re.fullmatch(r"boomdyn_kernels_[0-9a-f]{16}\.json", t.name):
         return None
+    from boomdyn.base.cache import read_regular
+
+    raw = read_regular(t)
     try:
-        table = json.loads(t.read_text())
-    except (OSError, ValueError):
+        table = json.loads(raw) if raw is not None else None
+    except ValueError:
         return None
     if not isinstance(table, dict) or "source_hash" not in table:
         return None
@@ -596,8 +599,10 @@ def prune(dest: Path, current: str, keep: int = KEEP_BUILDS) -> list:
         for key in (*jit.BUILD_FILES, "calls_file"):
             name = table.get(key)
             if isinstance(name, str) and name.startswith(t.stem + "-") and "/" not in name:
+                f = dest / name
                 with contextlib.suppress(OSError):
-                    (dest / name).unlink()
+                    if f.is_file() and not f.is_symlink():  # never a folder or a link
+                        f.unlink()
     return [t.stem for t, _ in old]
 
 
@@ -655,7 +660,11 @@ def build(verbose: bool = True) -> Path | None:
             Path(tmp, "entries.marshal").write_bytes(jit.entry_code(sorted(texts)))
             table["entries_file"] = "entries.marshal"
         suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
-        Path(tmp, f"{name}.json").write_text(json.dumps(dict(table, module_file=name + suffix)))
+        staged = dict(table, module_file=name + suffix)  # as installed, for the validation
+        staged["sha256"] = {
+            k: jit.file_digest(Path(tmp, staged[k])) for k in jit.BUILD_FILES if staged.get(k)
+        }
+        Path(tmp, f"{name}.json").write_text(json.dumps(staged))
         Path(tmp, "calls.pkl").write_bytes(pickle.dumps(refs))
         env = {k: v for k, v in os.environ.items() if k != "BOOMDYN_NO_AOT"}
         env["BOOMDYN_AOT_DIR"] = tmp
