@@ -231,14 +231,16 @@ def cmd_linearize(args) -> int:
     if tr is None:
         return 1
     lm = linearize(system, tr, args.eb_state, args.receiver_control)
+    # each archive made in memory, then written in one piece: savez and savemat seek in their
+    # file, which a FIFO or the null device cannot (the file stays atomic either way)
     if args.npz:
         with atomic_writer(_parent_made(args.npz), binary=True) as fh:
-            np.savez(fh, **lm.arrays())
+            fh.write(_in_memory(np.savez, **lm.arrays()))
     if args.mat:
         from scipy.io import savemat
 
         with atomic_writer(_parent_made(args.mat), binary=True) as fh:
-            savemat(fh, lm.arrays())
+            fh.write(_in_memory(savemat, lm.arrays()))
     if args.bode:
         from boomdyn.base.args import PLOT_FORMATS
         from boomdyn.study.plots import save_figure
@@ -251,6 +253,15 @@ def cmd_linearize(args) -> int:
     elif not (args.npz or args.mat or args.bode):
         _print_linear_model(lm)
     return 0
+
+
+def _in_memory(save, *args, **kw) -> bytes:
+    """The bytes ``save(file, *args, **kw)`` writes into a file (an in-memory one)."""
+    import io
+
+    buf = io.BytesIO()
+    save(buf, *args, **kw)
+    return buf.getvalue()
 
 
 def _print_linear_model(lm) -> None:

@@ -196,7 +196,7 @@ def test_a_fifo_in_place_of_the_manifest_neither_blocks_nor_is_replaced(tmp_path
     out.mkdir()
     os.mkfifo(out / io.MANIFEST_NAME)
     assert io.read_manifest(str(out)) == {}  # not opened: a FIFO with no writer would block
-    with pytest.raises(OSError, match="not a regular file"):
+    with pytest.raises(ConfigError, match="FIFO"):
         with io.OutputFolder(out, "boomdyn run", "t"):
             pass
     assert stat.S_ISFIFO(os.lstat(out / io.MANIFEST_NAME).st_mode)
@@ -213,3 +213,116 @@ def test_target_kind_classifies(tmp_path):
         io.target_kind(tmp_path)
     with pytest.raises(ConfigError, match="--x"):
         io.target_kind(tmp_path, "--x")
+
+
+def _tiny_scenario(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        'name = "s"\ntitle = "s"\nhorizon_s = 0.2\n[[cases]]\nname = "a"\n'
+        "displacement_m = [0.0, 0.0, 0.1]\n"
+    )
+    return f
+
+
+@pytest.mark.parametrize("name", ["summary.json", "a.csv", "trim.json", io.MANIFEST_NAME])
+@pytest.mark.parametrize("kind", ["fifo", "socket", "link", "dangling"])
+def test_a_foreign_entry_where_a_run_writes_refuses_the_folder_up_front(
+    tmp_path, capsys, name, kind
+):
+    """A FIFO, socket or link where a run writes one of its files: one line, exit 2, before any
+    case runs; the entry and what a link points to stay as they were (a FIFO at summary.json
+    hung a run rewriting it after every case; a link was replaced)."""
+    out = tmp_path / "o"
+    out.mkdir()
+    outside = tmp_path / "outside.txt"
+    outside.write_text("precious\n")
+    p = out / name
+    held = None
+    if kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "socket":
+        held = socket.socket(socket.AF_UNIX)
+        held.bind(str(p))
+    elif kind == "link":
+        p.symlink_to(outside)
+    else:
+        p.symlink_to(tmp_path / "nowhere")
+    try:
+        _refused(
+            ["run", str(_tiny_scenario(tmp_path)), "--no-plots", "--out", str(out)],
+            capsys,
+            "--out",
+            name,
+        )
+    finally:
+        if held is not None:
+            held.close()
+    assert outside.read_text() == "precious\n"
+    assert sorted(x.name for x in out.iterdir()) == [name]
+
+
+def test_a_fifo_where_a_sweep_writes_refuses_it_up_front(tmp_path, capsys):
+    f = tmp_path / "w.toml"
+    f.write_text(
+        'name = "w"\ntitle = "w"\nhorizon_s = 0.2\n[grid]\ndisplacement_z_m = [0.0, 0.1]\n'
+    )
+    out = tmp_path / "o"
+    out.mkdir()
+    os.mkfifo(out / "sweep.csv")
+    _refused(["sweep", str(f), "--no-plots", "--out", str(out)], capsys, "--out", "FIFO")
+    assert sorted(x.name for x in out.iterdir()) == ["sweep.csv"]
+
+
+def test_a_link_given_as_a_file_output_is_followed_not_replaced(tmp_path, capsys):
+    target = tmp_path / "real.csv"
+    target.write_text("old\n")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    rc, err = _main([*GUSTS, "--out", str(link)], capsys)
+    assert rc == 0, err
+    assert link.is_symlink() and target.read_text().startswith("t_s,u_m_s")
+    dangling = tmp_path / "dangling.csv"
+    dangling.symlink_to(tmp_path / "nowhere.csv")
+    _refused([*GUSTS, "--out", str(dangling)], capsys, "--out", "symbolic link to nothing")
+    _refused(["linearize", "--npz", str(dangling)], capsys, "--npz", "symbolic link")
+    assert dangling.is_symlink() and not (tmp_path / "nowhere.csv").exists()
+
+
+def test_a_pseudo_terminal_master_is_no_sink(tmp_path, capsys):
+    ptmx = tmp_path / "ptmx"
+    try:
+        os.mknod(ptmx, stat.S_IFCHR | 0o666, os.makedev(5, 2))
+    except (PermissionError, OSError):
+        pytest.skip("cannot make a device node here (not root)")
+    _refused([*GUSTS, "--out", str(ptmx)], capsys, "--out", "character device")
+
+
+@pytest.mark.parametrize("flag", ["--npz", "--mat"])
+def test_linearize_archives_into_a_fifo_and_a_null_device(tmp_path, capsys, flag):
+    """savez and savemat seek; the archive is made in memory and written in one piece, so a FIFO
+    or the null device receives it (both failed: 'Illegal seek' after the work, a traceback)."""
+    fifo = tmp_path / "lin"
+    os.mkfifo(fifo)
+    got: list = []
+    t = _reader(fifo, got)
+    rc, err = _main(["linearize", flag, str(fifo)], capsys)
+    t.join(60)
+    assert rc == 0, err
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode) and len(got[0]) > 1000
+    dev = _private_null(tmp_path)
+    rc, err = _main(["linearize", flag, str(dev)], capsys)
+    assert rc == 0, err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "fig5b", "--no-plots", "--out", ""],
+        ["study", "--out", ""],
+        ["montecarlo", "alas_validation", "--samples", "1", "--no-plots", "--out", ""],
+    ],
+)
+def test_an_empty_out_is_refused_not_taken_as_here(tmp_path, capsys, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    _refused(argv, capsys, "--out", "empty path")
+    assert list(tmp_path.iterdir()) == []

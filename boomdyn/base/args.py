@@ -86,6 +86,15 @@ def _lookup_error(path: Path, flag: str) -> None:
         return
 
 
+def output_dir(text: str | None, default: Path, flag: str = "--out") -> Path:
+    """The output folder an option names (``default`` when it is not given); an empty one is
+    refused (it is no folder, and would be this one)."""
+    if text is None:
+        return default
+    _check_path_text(text, flag)
+    return Path(text)
+
+
 def check_writable_dir(path: Path, flag: str) -> None:
     """Fail before any work (one line, exit 2) if results cannot be written under ``path``; the
     probe leaves nothing behind."""

@@ -60,7 +60,7 @@ def target_kind(path, flag: str | None = None) -> str:
         st = os.stat(path)
     except FileNotFoundError:
         if os.path.islink(path):
-            return "file"  # a dangling link: replaced by the new file, as a file would be
+            raise refuse("is a symbolic link to nothing", errno.ENOENT) from None
         _check_name_length(path, refuse)
         return "new"
     except OSError as exc:
@@ -91,13 +91,15 @@ def _kind_name(mode: int) -> str:
 
 
 def _is_sink_device(rdev: int) -> bool:
-    """The null device, or a terminal (Linux: ttys 4, the console 5, pseudo-terminals 136-143)."""
+    """The null device, or a terminal (Linux: ttys 4, /dev/tty and the console 5:0-1, pseudo-
+    terminal slaves 136-143; not the pseudo-terminal master 5:2, which opens a new terminal)."""
     try:
         if rdev == os.stat(os.devnull).st_rdev:
             return True
     except OSError:
         pass
-    return os.major(rdev) in (4, 5, *range(136, 144))
+    major, minor = os.major(rdev), os.minor(rdev)
+    return major in (4, *range(136, 144)) or (major == 5 and minor in (0, 1))
 
 
 def _check_name_length(path: str, refuse) -> None:
@@ -132,14 +134,21 @@ def atomic_writer(path, binary: bool = False, claim: bool = True, sink_ok: bool 
     (a sink is never replaced, nor claimed; ``sink_ok=False``: refused too); any other
     non-regular file there is refused (:func:`target_kind`)."""
     path = os.fspath(path)
-    if target_kind(path) == "sink":
+    d = os.path.dirname(os.path.abspath(path))
+    held = _ACTIVE.get(os.path.realpath(d))
+    kind = target_kind(path)
+    if held is not None and (kind == "sink" or os.path.islink(path)):
+        raise OSError(errno.EINVAL, "is not a regular file of boomdyn's; nothing written", path)
+    if kind == "sink":
         if not sink_ok:
             raise OSError(errno.EINVAL, "is not a regular file; nothing written", path)
         with _sink(path, binary) as fh:
             yield fh
         return
-    d = os.path.dirname(os.path.abspath(path))
-    folder = _ACTIVE.get(os.path.realpath(d)) if claim else None
+    if os.path.islink(path):  # a link to a file (target_kind refused a dangling one): its target
+        path = os.path.realpath(path)
+        d = os.path.dirname(path)
+    folder = held if claim else None
     if folder is not None:
         folder.claim(os.path.basename(path))
     try:
@@ -426,12 +435,25 @@ class OutputFolder:
         owned) and only its stale temporaries are removed
     ahead : names of files the writer will write, claimed in the manifest the folder starts
         with (:meth:`claim_ahead`)
+    expects : names of files the writer may write (not claimed): with ``ahead`` and the
+        manifest, each must be a regular file if it is there; a link, FIFO, socket, device or
+        folder in its place refuses the folder before any work (ConfigError naming ``flag``)
     """
 
-    def __init__(self, path, command: str, name: str, flag: str = "--out", resume=False, ahead=()):
+    def __init__(
+        self,
+        path,
+        command: str,
+        name: str,
+        flag: str = "--out",
+        resume=False,
+        ahead=(),
+        expects=(),
+    ):
         self.path = os.path.abspath(os.fspath(path))
         self.command, self.name, self.flag, self.resume = command, name, flag, resume
         self.ahead = tuple(ahead)
+        self.expects = tuple(expects)
         self._ahead: set = set()  # names claimed ahead and not written yet
         self.files: set = set()
         self.folders: set = set()
@@ -510,6 +532,29 @@ class OutputFolder:
             ahead,
         )
 
+    def _check_entries(self) -> None:
+        """The files this writer will (re)write are regular files where they exist: anything
+        else in their place is the user's, refused before any work, never written through or
+        replaced (a FIFO there would block a run rewriting it after every case)."""
+        for n in (MANIFEST_NAME, *self.ahead, *self.expects):
+            p = os.path.join(self.path, n)
+            try:
+                mode = os.lstat(p).st_mode
+            except (FileNotFoundError, NotADirectoryError):
+                continue
+            except OSError as exc:
+                raise ConfigError("<command line>", self.flag, f"{p}: {exc.strerror}") from None
+            if not stat.S_ISREG(mode):
+                what = "a symbolic link" if stat.S_ISLNK(mode) else _kind_name(mode)
+                if stat.S_ISFIFO(mode):
+                    what = "a FIFO"
+                raise ConfigError(
+                    "<command line>",
+                    self.flag,
+                    f"{p} is {what}, where boomdyn writes a file of its own; remove it or "
+                    "choose another folder",
+                )
+
     def __enter__(self):
         key = os.path.realpath(self.path)
         if key in _ACTIVE:
@@ -518,6 +563,7 @@ class OutputFolder:
             os.makedirs(self.path, exist_ok=True)
         except OSError as exc:
             raise _named(exc, exc.filename or self.path) from None
+        self._check_entries()
         self._lock()
         try:
             old = read_manifest(self.path)

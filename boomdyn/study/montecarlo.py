@@ -1044,7 +1044,7 @@ def _check_files(args) -> None:
 def cmd_montecarlo(args) -> int:
     import signal
 
-    from boomdyn.base.args import check_writable_dir, terminate_as_exit
+    from boomdyn.base.args import check_writable_dir, output_dir, terminate_as_exit
     from boomdyn.study.campaign import load_campaign
 
     c = load_campaign(args.campaign)
@@ -1054,7 +1054,7 @@ def cmd_montecarlo(args) -> int:
         raise ConfigError(
             "<command line>", "--workers", "the cluster at --scheduler has its own workers"
         )
-    out = Path(args.out) if args.out else Path("out") / c.name
+    out = output_dir(args.out, Path("out") / c.name)
     check_writable_dir(out, "--out")
     workers = args.workers or (2 if args.scheduler else 1)
     if args.scheduler in (None, "local"):  # one run per worker process at a time
@@ -1078,13 +1078,27 @@ def cmd_montecarlo(args) -> int:
             raise
     with contextlib.ExitStack() as held:
         try:  # one writer per folder; a campaign continues its own earlier samples
-            top = held.enter_context(OutputFolder(out, "boomdyn montecarlo", c.name, resume=True))
+            top = held.enter_context(
+                OutputFolder(out, "boomdyn montecarlo", c.name, resume=True, expects=MC_FILES)
+            )
             open_run_dir(out, ctx)  # the cluster is there and runs our code: now write
             held.enter_context(top.subfolder("parts"))
         except BaseException:
             engine.close()
             raise
         return _run_campaign(args, c, ctx, out, engine)
+
+
+#: the files a campaign writes in its folder (each must be a regular file where it exists)
+MC_FILES = (
+    "campaign.json",
+    "cases.parquet",
+    "montecarlo.json",
+    "report.md",
+    "exceedance.png",
+    "histograms.png",
+    "influence.png",
+)
 
 
 def _run_campaign(args, c, ctx, out, engine) -> int:

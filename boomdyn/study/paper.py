@@ -15,6 +15,7 @@ from boomdyn.base.args import (
     add_format_option,
     check_free_space,
     check_writable_dir,
+    output_dir,
     terminate_as_exit,
 )
 from boomdyn.base.io import OutputFolder, atomic_write_json, atomic_write_text
@@ -115,7 +116,7 @@ def cmd_run(args) -> int:
     if args.hold is not None and not args.view:
         raise ConfigError("<command line>", "--hold", "keeps the viewer open: it needs --view")
     scen = load_scenario(args.scenario)  # validated before anything is built or written
-    out = Path(args.out) if args.out else child_path(Path("out"), scen.name)
+    out = output_dir(args.out, child_path(Path("out"), scen.name))
     check_writable_dir(out, "--out")
     check_free_space(out, csv_bytes(scen), "--out", f"the CSVs of {scen.name}")
     child = None
@@ -434,7 +435,7 @@ def stability_lines(ex) -> list:
 
 
 def cmd_study(args) -> int:
-    out = Path(args.out)
+    out = output_dir(args.out, Path("out"))
     check_writable_dir(out, "--out")
     scens = [load_scenario(n) for n in study_names()]
     check_free_space(out, sum(map(csv_bytes, scens)), "--out", "the CSVs of the study")

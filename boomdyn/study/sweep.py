@@ -843,12 +843,12 @@ def cmd_sweep(args) -> int:
     command after an interruption or a kill reuses those rows (:func:`read_journal`)."""
     import signal
 
-    from boomdyn.base.args import check_writable_dir, terminate_as_exit
+    from boomdyn.base.args import check_writable_dir, output_dir, terminate_as_exit
     from boomdyn.base.io import OutputFolder, atomic_write_json, atomic_write_text
     from boomdyn.study.mcstats import counted
 
     sweep = load_sweep(args.file)
-    out = Path(args.out) if args.out else child_path(Path("out"), sweep.name)
+    out = output_dir(args.out, child_path(Path("out"), sweep.name))
     check_writable_dir(out, "--out")
     check_sweep_memory(sweep, args.workers)
     # validates the parameter file, URDF and rule base, and trims, before anything is written
@@ -870,7 +870,8 @@ def cmd_sweep(args) -> int:
 
     # resume=True keeps the previous writer's files only if it was this command on a sweep of
     # this name; of those, only a journal of this very sweep is kept (_previous_rows)
-    with OutputFolder(out, "boomdyn sweep", sweep.name, resume=True) as folder:
+    expects = ("sweep.csv", "sweep.json", "sweep.rows.jsonl", f"sweep.{args.format}")
+    with OutputFolder(out, "boomdyn sweep", sweep.name, resume=True, expects=expects) as folder:
         known = _previous_rows(folder, out, sweep, digest)
         journal = RowJournal(out / JOURNAL, sweep, digest, known)
         print(
