@@ -613,3 +613,14 @@ def test_a_wing_too_small_for_the_receiver_is_blamed_on_the_parameter_file(tmp_p
     with pytest.raises(ConfigError) as ei:
         System.build(slow)
     assert ei.value.source == str(slow) and ei.value.key == "flight", str(ei.value)
+
+
+def test_a_plugin_fault_message_is_one_bounded_line(system, tr):
+    """A name of 5000 characters with a line break, and a 400-digit command: the reason stays
+    one printable line of bounded length (cut in the middle, the channel still named)."""
+    c = Continuous(10**400)
+    c.name = "x" * 2500 + "\n" + "y" * 2500
+    r = _run(system, tr, controllers=[c])
+    assert r.status == "failed" and "\n" not in r.message
+    assert len(r.message) <= 800, len(r.message)
+    assert "Continuous" in r.message and "characters cut" in r.message

@@ -40,6 +40,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from boomdyn.base.errors import one_line
+
 #: the control channels a controller may command (SI: rad, rad, rad, rad, rad, N)
 CHANNELS = (
     "boom_elevator",
@@ -211,7 +213,16 @@ class PluginError(TypeError, ValueError):
 
     Raised by :func:`boomdyn.sim.simulate.simulate` when the run is built (a missing member, a
     bad sample time); at run time it ends the run as ``failed`` with this message as the reason.
+    The message is made one printable line of bounded length whatever a plug-in's name or
+    values hold (:func:`boomdyn.base.errors.one_line`).
     """
+
+    def __init__(self, message: object = ""):
+        super().__init__(one_line(message, MESSAGE_LIMIT))
+
+
+#: longest message of a plug-in fault [characters] (a name or value beyond it is cut in the middle)
+MESSAGE_LIMIT = 600
 
 
 def describe(plugin, kind: str = "controller") -> str:
@@ -220,8 +231,8 @@ def describe(plugin, kind: str = "controller") -> str:
     cls = plugin.__name__ if isinstance(plugin, type) else type(plugin).__name__
     name = getattr(plugin, "name", None)
     if isinstance(name, str) and name and name != cls:
-        return f"{kind} {name!r} ({cls})"
-    return f"{kind} {cls}"
+        return f"{kind} {one_line(repr(name), 120)} ({one_line(cls, 80)})"
+    return f"{kind} {one_line(cls, 80)}"
 
 
 def real_number(value) -> float | None:
