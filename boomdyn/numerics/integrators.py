@@ -325,9 +325,12 @@ class Dop853:
         if code == COLLAPSED:
             min_step = max(10 * abs(math.nextafter(t, math.inf) - t), MIN_STEP)
             return (
-                f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s "
-                f"(a singularity or a discontinuity the solver cannot pass)"
+                f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s (a singularity, "
+                "or a right-hand side discontinuous in time, e.g. a controller's output "
+                "jumping, that the solver cannot pass)"
             )
+        if not h_abs > 0.0 or not math.isfinite(h_abs):  # f(t, y) itself: no step was sized
+            return f"non-finite right-hand side at t = {t:.9g} s (at the last accepted state)"
         return (
             f"non-finite right-hand side at t = {t:.9g} s (within {h_abs:.1e} s "
             f"of the last accepted state)"

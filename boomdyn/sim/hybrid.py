@@ -110,18 +110,34 @@ def initial_mode(plant, y0, inputs, eb_mode: str):
     return ("moving", 1.0 if out.f12x >= 0 else -1.0)
 
 
-def switch(plant, t, y, mode, inputs, F0, can_stick=True):
+#: a located static -> moving switch whose |F12x| is still below F0 by more than this fraction
+#: of F0 is not on the switching surface: F12x jumped across F0 there (a right-hand side
+#: discontinuous in time, e.g. a controller's output jumping), and Brent's method, which only
+#: brackets the sign change, returned the near side of the jump. A crossing of a continuous
+#: F12x is located to within |dF12x/dt| * 1e-14 s, some 1e-8 N.
+JUMP_REL = 1e-6
+
+
+def short_of_breakaway(F0: float, f12x: float) -> bool:
+    """Whether a static EB's |F12x| is clearly below F0 (by more than ``JUMP_REL * F0``) where
+    a switch to moving was located: the near side of a jump of F12x (see :data:`JUMP_REL`)."""
+    return F0 - abs(f12x) > JUMP_REL * F0
+
+
+def switch(plant, t, y, mode, inputs, F0, can_stick=True, f12x=None, jumped=""):
     """Apply paper section 2.3 at a located switching instant (the reset); returns (new mode,
     Event). ``y`` is changed in place (u6 = 0 when the EB stops or reverses).
 
-    ``can_stick=False`` (always-moving model): at u6 = 0 the EB reverses."""
+    ``can_stick=False`` (always-moving model): at u6 = 0 the EB reverses. ``f12x``: F12x at
+    (t, y) if already evaluated (static mode); ``jumped``: a note added to the event's detail."""
     if mode[0] == "static":
-        out = plant.evaluate(t, y[:12], mode, inputs)
-        s = 1.0 if out.f12x >= 0 else -1.0
+        if f12x is None:
+            f12x = plant.evaluate(t, y[:12], mode, inputs).f12x
+        s = 1.0 if f12x >= 0 else -1.0
         return ("moving", s), Event(
             t,
             "static_to_moving",
-            f"|F12x| = {abs(out.f12x):.1f} N reached F0; sliding {'out' if s > 0 else 'in'}",
+            f"|F12x| = {abs(f12x):.1f} N reached F0; sliding {'out' if s > 0 else 'in'}{jumped}",
         )
     y[6 + I_L] = 0.0
     out = plant.evaluate(t, y[:12], ("static", 0.0), inputs)
@@ -195,10 +211,12 @@ def interior_crossing(solver, mode, F0, g0, g1, t0, t1, g_sw_on):
 __all__ = [
     "EB_MODES",
     "GUARD_NAMES",
+    "JUMP_REL",
     "Guards",
     "U6_AT_REST",
     "initial_mode",
     "interior_crossing",
+    "short_of_breakaway",
     "switch",
     "switching_function",
 ]

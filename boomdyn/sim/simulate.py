@@ -17,9 +17,13 @@ Switching (paper section 2.3):
 After every switch the first step checks that the new mode is consistent (its switching function
 moves away from zero); if not, the switch is undone (a touch of the friction limit is not a slip).
 
-Controllers (:mod:`boomdyn.sim.protocols`) and wind sources are plug-ins; the run's guard against
-unbounded cost ends it as failed (trajectory kept) after ``max_steps`` steps or when the step
-falls below ``min_step_rel`` of the horizon.
+A switching function that jumps across zero in time (F12x jumping past F0 where a controller's
+output jumps) is switched just past the jump (:meth:`_Run.across_jump`), not on its near side.
+
+Controllers (:mod:`boomdyn.sim.protocols`) and wind sources are plug-ins; the run's guards against
+unbounded cost end it as failed (trajectory kept) after ``max_steps`` steps, when the step falls
+below ``min_step_rel`` of the horizon, or when a switch is undone :data:`MAX_UNDONE` times in a
+row at one instant (time no longer advancing).
 """
 
 from __future__ import annotations
@@ -45,11 +49,19 @@ from boomdyn.sim.hybrid import (
     Guards,
     initial_mode,
     interior_crossing,
+    short_of_breakaway,
     switch,
     switching_function,
 )
 from boomdyn.sim.plant import Inputs, Plant
-from boomdyn.sim.protocols import CHANNELS, ChannelLimit, ChannelLimits, PluginError, real_number
+from boomdyn.sim.protocols import (
+    CHANNELS,
+    ChannelLimit,
+    ChannelLimits,
+    PluginError,
+    describe,
+    real_number,
+)
 from boomdyn.sim.result import Event, Samples, SimResult, assemble
 
 __all__ = [
@@ -89,6 +101,8 @@ _NOT_GIVEN = object()
 #: bounds of a run's size: horizon [s] and output samples
 MAX_HORIZON = 1e6
 MAX_SAMPLES = 20_000_000
+#: a switch undone this many times in a row at one instant ends the run as failed (no progress)
+MAX_UNDONE = 3
 
 
 @dataclass(frozen=True)
@@ -102,7 +116,9 @@ class SimOptions:
     eb_mode : "switching" (paper section 2.3), "static" (never slides) or "moving" (never locked;
         sign(u6) in paper Eq. 14 regularized over 1 mm/s, see ``coupled.V_REGULARIZE``)
     max_events : a run with more events stops as failed (Zeno guard)
-    max_steps : a run taking more integration steps stops as failed (cost guard)
+    max_steps : a run taking more integration steps stops as failed (cost guard; the default
+        is about 3 times what a 3600 s run in moderate turbulence or the tanker's wake with the
+        ALAS takes: some 200 steps per simulated second, measured on the built-in scenarios)
     min_step_rel : a step proposed below ``min_step_rel * max(1 s, horizon)`` inside a segment
         stops the run as failed (stiffness guard) [-]
     """
@@ -358,6 +374,10 @@ class _Run:
         self.controls = ControlSystem(
             controllers, inputs, limits, plant, Measurer(plant, _p_ref_T(plant, y)), field
         )
+        c = self.controls  # the controllers, for failure messages
+        self.plugins = (
+            controllers if isinstance(controllers, list | tuple) else c.sampled + c.generic
+        )
         self.guards = Guards(envelope)
         self.g_switch = switching_function(opt.eb_mode, self.F0)
         self.events: list[Event] = []
@@ -365,6 +385,7 @@ class _Run:
         self.t, self.y = 0.0, y
         self.solver, self.h_prev, self.just_switched = None, None, None
         self.steps = 0
+        self.undone, self.undone_at = 0, None  # switches undone in a row at one instant
         self.min_step = opt.min_step_rel * max(1.0, t_final)
         self.progress = None
         self.method = opt.method
@@ -540,7 +561,7 @@ class _Run:
         _, code, h_abs = status
         solver.status = "failed"
         msg = solver.failure_message(code, solver.t, h_abs)
-        raise _Failure(f"integrator failed at t = {solver.t:.9g} s: {msg}")
+        raise _Failure(self.integrator_failure(solver, msg))
 
     def sample_controllers(self) -> None:
         """Run the sampled controllers due now; where no channel jumped, f(t, y) of the last
@@ -656,7 +677,7 @@ class _Run:
     def after_step(self, solver, msg) -> None:
         """:meth:`take_step`'s checks of the step the solver just took (``msg``: its failure)."""
         if solver.status == "failed":
-            raise _Failure(f"integrator failed at t = {solver.t:.9g} s: {msg}")
+            raise _Failure(self.integrator_failure(solver, msg))
         if not all_finite(solver.y):
             raise _Failure(f"non-finite state at t = {solver.t:.9g} s")
         # next segment starts with the step the solver proposes, not with a step cut short to
@@ -672,8 +693,24 @@ class _Run:
             raise _Failure(
                 f"integrator failed at t = {solver.t:.9g} s: step size collapsed below the "
                 f"run's minimum step {self.min_step:.1e} s (SimOptions.min_step_rel "
-                f"{self.opt.min_step_rel:g} of the horizon; a stiff or discontinuous model)"
+                f"{self.opt.min_step_rel:g} of the horizon; a stiff model, or a right-hand side "
+                "discontinuous in time, e.g. a controller's output jumping)"
             )
+
+    def integrator_failure(self, solver, msg) -> str:
+        """The run's message for the solver's failure ``msg`` at its last accepted state. A
+        non-finite right-hand side from a finite state (the plug-ins' values are checked finite
+        when they are returned) is an input overflowing the model: its possible sources named."""
+        text = f"integrator failed at t = {solver.t:.9g} s: {msg}"
+        if not msg.startswith("non-finite") or not all_finite(solver.y):
+            return text
+        field = self.controls.held.wind
+        sources = [*(field.names if field is not None else ()), *map(describe, self.plugins)]
+        named = f" ({'; '.join(sources)})" if sources else ""
+        return (
+            f"{text}: the state was finite, so an input far out of range (a wind, a command) "
+            f"overflowed the model{named}"
+        )
 
     def judge_after_switch(self, solver, t_old, t_new):
         """Right after a switch the switching function starts at zero: judge the new mode just
@@ -697,6 +734,18 @@ class _Run:
         self.mode, self.just_switched = self.just_switched, None
         if ev.kind == "moving_to_static" or ev.kind == "reversal":
             self.y[6 + I_L] = 0.0
+        # the next segment starts again from this instant in the old mode: where that finds
+        # the same switch again at once, time no longer advances (an undone event is no
+        # event, and each round is two accepted steps: neither cost guard would end it soon)
+        self.undone = self.undone + 1 if self.t == self.undone_at else 1
+        self.undone_at = self.t
+        if self.undone >= MAX_UNDONE:
+            raise _Failure(
+                f"the EB's switching makes no progress at t = {self.t:.9g} s: a switch "
+                f"({ev.kind}) was found inconsistent and undone {self.undone} times at this "
+                "instant (its switching function jumps across zero there: a right-hand side "
+                "discontinuous in time, e.g. a controller's output jumping)"
+            )
         return None
 
     def guard_hits(self, solver, g_sw_new, g_env_new, t_lo) -> list:
@@ -739,6 +788,10 @@ class _Run:
         roots.sort()
         t_e, kind, i = roots[0]
         y_e = dense(t_e)
+        f12x, jumped = None, ""
+        if kind == "sw" and self.mode[0] == "static":  # F0 - |F12x| may jump in time
+            tb = next(h[3] for h in hits if h[0] == "sw")
+            t_e, y_e, f12x, jumped = self.across_jump(dense, t_e, y_e, tb)
         self.record_until(t_e, solver, include_hi=False)
         self.t, self.y = t_e, y_e.copy()
         if kind == "env":
@@ -754,7 +807,9 @@ class _Run:
         prev = self.mode
         inp = self.inputs(t_e, self.y)
         can_stick = self.opt.eb_mode == "switching"
-        self.mode, ev = switch(self.plant, t_e, self.y, self.mode, inp, self.F0, can_stick)
+        self.mode, ev = switch(
+            self.plant, t_e, self.y, self.mode, inp, self.F0, can_stick, f12x, jumped
+        )
         self.events.append(ev)
         if len(self.events) > self.opt.max_events:
             raise _Failure(
@@ -762,6 +817,35 @@ class _Run:
             )
         self.just_switched = prev
         self.add_sample(t_e, self.y)
+
+    def across_jump(self, dense, t_e, y_e, tb):
+        """(t, y, F12x, note) of a located static -> moving switch. Brent's method brackets a
+        sign change; where F12x jumps across F0 (a right-hand side discontinuous in time, e.g.
+        a controller's output jumping), the root it returns is the near side of the jump, with
+        |F12x| still below F0, where the reset would choose the sliding direction from the
+        force before the jump (and the new mode, found inconsistent, be undone at the same
+        instant, again and again). The switch is then taken on the far side: the first of
+        t_e + w, 4 w, 16 w ... (w: Brent's final bracket width), at most the bracket end tb
+        (where F0 - |F12x| <= 0), past the jump. F12x at t_e is evaluated as the reset would."""
+        inp = self.inputs(t_e, y_e)
+        f_near = self.plant.evaluate(t_e, y_e[:12], self.mode, inp).f12x
+        if not short_of_breakaway(self.F0, f_near):
+            return t_e, y_e, f_near, ""
+        w = 1e-14 + 4 * EPS * abs(t_e)  # handle_event's xtol + rtol |t|
+        for k in range(9):
+            t2 = t_e + w * 4.0**k if k < 8 else tb
+            if t2 >= tb:
+                t2 = tb
+            y2 = dense(t2)
+            f2 = self.plant.evaluate(t2, y2[:12], self.mode, self.inputs(t2, y2)).f12x
+            if not short_of_breakaway(self.F0, f2) or t2 == tb:
+                break
+        note = (
+            f" (F12x jumped from {f_near:.1f} N across F0 = {self.F0:.1f} N at t = "
+            f"{t_e:.9g} s: a right-hand side discontinuous in time, e.g. a controller's output "
+            "jumping; switched just past the jump)"
+        )
+        return t2, y2, f2, note
 
     # ------------------------------------------------------------------ end
     def fail(self, message: str) -> None:
