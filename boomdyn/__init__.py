@@ -43,6 +43,7 @@ _PUBLIC = {
     "simulate": "boomdyn.sim.simulate",
     "UNTRIMMED": "boomdyn.sim.simulate",
     "UntrimmedRunWarning": "boomdyn.sim.simulate",
+    "NoEnvelopeWarning": "boomdyn.sim.simulate",
     "trim": "boomdyn.analysis.trim",
     "TrimResult": "boomdyn.analysis.trim",
     "linearize": "boomdyn.control.receiver_control",

@@ -624,3 +624,18 @@ def test_a_plugin_fault_message_is_one_bounded_line(system, tr):
     assert r.status == "failed" and "\n" not in r.message
     assert len(r.message) <= 800, len(r.message)
     assert "Continuous" in r.message and "characters cut" in r.message
+
+
+def test_a_trimmed_run_without_an_envelope_warns_unless_said(system, tr):
+    """Trim inputs but no envelope=: the run can never disconnect, so it warns (newcomer);
+    envelope=None says so on purpose."""
+    import boomdyn
+    from boomdyn.sim.simulate import NoEnvelopeWarning
+
+    assert boomdyn.NoEnvelopeWarning is NoEnvelopeWarning
+    with pytest.warns(NoEnvelopeWarning, match="never disconnects"):
+        r = simulate(system, tr.y0, 0.05, inputs=tr.inputs)
+    assert r.extra["no_envelope"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        simulate(system, tr.y0, 0.05, inputs=tr.inputs, envelope=None)

@@ -86,6 +86,12 @@ class UntrimmedRunWarning(UserWarning):
     """
 
 
+class NoEnvelopeWarning(UserWarning):
+    """:func:`simulate` of a plant with aerodynamics was given trim inputs but no ``envelope=``:
+    the run never disconnects. ``envelope=None`` says so on purpose (no warning);
+    ``envelope=system.config.envelope`` is the configured one."""
+
+
 class _Untrimmed:
     """The explicit choice of an untrimmed run (:data:`UNTRIMMED`)."""
 
@@ -115,7 +121,8 @@ class SimOptions:
     output_dt : sampling interval of the result [s] (event instants are added)
     eb_mode : "switching" (paper section 2.3), "static" (never slides) or "moving" (never locked;
         sign(u6) in paper Eq. 14 regularized over 1 mm/s, see ``coupled.V_REGULARIZE``)
-    max_events : a run with more events stops as failed (Zeno guard)
+    max_events : a run with more events stops as failed (Zeno guard; the default is about ten
+        times what a 3600 s run in light turbulence takes, ~19 000 EB switches and reversals)
     max_steps : a run taking more integration steps stops as failed (cost guard; the default
         is about 3 times what a 3600 s run in moderate turbulence or the tanker's wake with the
         ALAS takes: some 200 steps per simulated second, measured on the built-in scenarios)
@@ -128,7 +135,7 @@ class SimOptions:
     method: str = "auto"
     output_dt: float = 0.01
     eb_mode: str = "switching"
-    max_events: int = 20000
+    max_events: int = 200_000
     max_steps: int = 2_000_000
     min_step_rel: float = 1e-10
 
@@ -337,6 +344,14 @@ def _choices(plant, inputs, envelope):
         _check_inputs(inputs)
         untrimmed = False
     if envelope is _NOT_GIVEN:
+        if not not_given and plant.aero is not None:  # trimmed, yet never to disconnect
+            warnings.warn(
+                "simulate(): no disconnect envelope (envelope=) was given: the run never "
+                "disconnects, whatever its loads and angles. Pass envelope=system.config.envelope, "
+                "or envelope=None to run it so on purpose",
+                NoEnvelopeWarning,
+                stacklevel=3,
+            )
         envelope = None
     elif envelope is not None:
         _check_envelope(envelope)
