@@ -17,6 +17,8 @@ import warnings
 from pathlib import Path
 
 import pytest
+from cliutil import cli as run_main
+from cliutil import one_line
 
 CLI = [sys.executable, "-m", "boomdyn.cli"]
 GONE_S = 10.0  #: a killed parent's workers must be gone within this [s] (the issue's bound)
@@ -43,25 +45,6 @@ high = 0.3
 
 def campaign(horizon=1.0, samples=4, seed=7, extra=""):
     return CAMPAIGN.format(horizon=horizon, samples=samples, seed=seed) + extra
-
-
-def one_line(stderr: str) -> str:
-    lines = stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in stderr, stderr
-    return lines[0]
-
-
-def run_main(capsys, *args) -> tuple:
-    """The CLI in this process: (exit status, stderr)."""
-    from boomdyn.cli import main
-
-    capsys.readouterr()
-    term = signal.getsignal(signal.SIGTERM)
-    try:
-        rc = main([str(a) for a in args])
-    finally:
-        signal.signal(signal.SIGTERM, term)  # the commands install their own handler
-    return rc, capsys.readouterr().err
 
 
 def descendants(pid: int) -> list:

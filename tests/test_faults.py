@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cliutil import cli, one_line
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "boomdyn.cli"]
@@ -29,25 +30,6 @@ def strict_json(text: str):
         raise ValueError(f"non-standard JSON constant {name}")
 
     return json.loads(text, parse_constant=refuse)
-
-
-def one_line(stderr: str) -> str:
-    lines = stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in stderr, stderr
-    return lines[0]
-
-
-def cli(capsys, *args) -> tuple:
-    """Run the CLI in this process (imports paid once): (exit status, stderr)."""
-    from boomdyn.cli import main
-
-    capsys.readouterr()
-    term = signal.getsignal(signal.SIGTERM)
-    try:
-        rc = main([str(a) for a in args])
-    finally:
-        signal.signal(signal.SIGTERM, term)  # the commands install their own handler
-    return rc, capsys.readouterr().err
 
 
 def children(pid: int) -> list:
@@ -655,10 +637,10 @@ def test_directory_blocking_an_output_names_that_output(tmp_path, capsys):
     out = tmp_path / "o"
     (out / "summary.json").mkdir(parents=True)
     rc, err = cli(capsys, "run", "fig5b", "--out", out, "--no-plots")
-    line = err.strip().splitlines()[-1]
-    assert rc == 1 and "Traceback" not in err, err
-    assert line == f"boomdyn: error: {out / 'summary.json'}: Is a directory", line
-    assert not [x for x in out.iterdir() if x.name.startswith(".")]
+    line = one_line(err)  # refused before any case runs: nothing of the run is written
+    assert rc == 2, err
+    assert str(out / "summary.json") in line and "is a directory" in line, line
+    assert sorted(x.name for x in out.iterdir()) == ["summary.json"]
 
 
 # ------------------------------------------------------------------ issue 12: run's progress
