@@ -22,6 +22,7 @@ import os
 import stat
 import tempfile
 
+from boomdyn.base.cache import read_regular
 from boomdyn.base.errors import ConfigError
 
 TMP_PREFIX = ".tmp-"
@@ -81,6 +82,8 @@ def target_kind(path, flag: str | None = None) -> str:
 def _kind_name(mode: int) -> str:
     for test, name in (
         (stat.S_ISDIR, "a directory"),
+        (stat.S_ISLNK, "a symbolic link"),
+        (stat.S_ISFIFO, "a FIFO"),
         (stat.S_ISSOCK, "a socket"),
         (stat.S_ISBLK, "a block device"),
         (stat.S_ISCHR, "a character device"),
@@ -242,21 +245,20 @@ def json_text(obj, *, sort_keys: bool = True) -> str:
     "non_finite": {"peak_abs_fx_N": "inf"}}``), so the reader sees the value is missing and why.
     Finite data give the bytes of ``json.dumps(obj, indent=2, sort_keys=sort_keys)``.
     """
+    return json.dumps(_strict(obj), indent=2, sort_keys=sort_keys, allow_nan=False) + "\n"
+
+
+def _strict(obj):
+    """``obj`` as plain JSON values, its non-finite numbers named (see :func:`json_text`)."""
     bad: dict = {}
     clean = _plain(obj, "", bad)
-    if bad:  # non-finite numbers outside any object
-        clean = {"value": clean, "non_finite": bad}
-    return json.dumps(clean, indent=2, sort_keys=sort_keys, allow_nan=False) + "\n"
+    return {"value": clean, "non_finite": bad} if bad else clean  # bad: outside any object
 
 
 def json_line(obj) -> str:
     """:func:`json_text` of ``obj`` on one line (compact, keys sorted, a final newline): a line
     of a JSON Lines file, as strict as every other JSON boomdyn writes."""
-    bad: dict = {}
-    clean = _plain(obj, "", bad)
-    if bad:
-        clean = {"value": clean, "non_finite": bad}
-    return json.dumps(clean, sort_keys=True, allow_nan=False, separators=(",", ":")) + "\n"
+    return json.dumps(_strict(obj), sort_keys=True, allow_nan=False, separators=(",", ":")) + "\n"
 
 
 def json_list_text(texts: list) -> str:
@@ -287,13 +289,10 @@ def _plain_name(n) -> bool:
 
 def read_manifest(folder: str) -> dict:
     """The manifest of ``folder`` ({} if none or unreadable: then nothing is owned)."""
-    path = os.path.join(folder, MANIFEST_NAME)
+    raw = read_regular(os.path.join(folder, MANIFEST_NAME))  # a link, FIFO or device: not ours
     try:
-        if not stat.S_ISREG(os.lstat(path).st_mode):  # a link, FIFO or device: not ours
-            return {}
-        with open(path, encoding="utf-8") as fh:
-            m = json.load(fh)
-    except (OSError, ValueError):
+        m = json.loads(raw) if raw is not None else None
+    except ValueError:
         return {}
     if not isinstance(m, dict):
         return {}
@@ -545,14 +544,11 @@ class OutputFolder:
             except OSError as exc:
                 raise ConfigError("<command line>", self.flag, f"{p}: {exc.strerror}") from None
             if not stat.S_ISREG(mode):
-                what = "a symbolic link" if stat.S_ISLNK(mode) else _kind_name(mode)
-                if stat.S_ISFIFO(mode):
-                    what = "a FIFO"
                 raise ConfigError(
                     "<command line>",
                     self.flag,
-                    f"{p} is {what}, where boomdyn writes a file of its own; remove it or "
-                    "choose another folder",
+                    f"{p} is {_kind_name(mode)}, where boomdyn writes a file of its own; remove "
+                    "it or choose another folder",
                 )
 
     def __enter__(self):

@@ -870,7 +870,7 @@ def cmd_sweep(args) -> int:
 
     # resume=True keeps the previous writer's files only if it was this command on a sweep of
     # this name; of those, only a journal of this very sweep is kept (_previous_rows)
-    expects = ("sweep.csv", "sweep.json", "sweep.rows.jsonl", f"sweep.{args.format}")
+    expects = ("sweep.csv", "sweep.json", JOURNAL, f"sweep.{args.format}")
     with OutputFolder(out, "boomdyn sweep", sweep.name, resume=True, expects=expects) as folder:
         known = _previous_rows(folder, out, sweep, digest)
         journal = RowJournal(out / JOURNAL, sweep, digest, known)
