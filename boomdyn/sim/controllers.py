@@ -32,6 +32,7 @@ from boomdyn.sim.protocols import (
     ChannelLimits,
     Measurement,
     PluginError,
+    call_plugin,
     describe,
     is_continuous,
     is_sampled,
@@ -279,13 +280,8 @@ def _fault(who: str, what: str, t: float) -> PluginError:
 
 
 def _call(plug, method: str, t: float, *args):
-    """``plug.c.<method>(*args)``, an exception inside it a PluginError naming the plug-in."""
-    try:
-        return getattr(plug.c, method)(*args)
-    except PluginError:
-        raise
-    except Exception as exc:
-        raise _fault(plug.who, f"{method}() raised {type(exc).__name__}: {exc}", t) from exc
+    """``plug.c.<method>(*args)`` (:func:`~boomdyn.sim.protocols.call_plugin`)."""
+    return call_plugin(plug.c, plug.who, method, t, *args)
 
 
 def _command_map(plug, out, method: str, t: float) -> Mapping:

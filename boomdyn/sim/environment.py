@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from boomdyn.sim.protocols import PluginError, WindSource, describe, real_array
+from boomdyn.sim.protocols import PluginError, WindSource, call_plugin, describe, real_array
 
 
 @dataclass(frozen=True)
@@ -125,15 +125,8 @@ def _wind_values(who: str, what: str, raw, shape, t: float) -> np.ndarray:
 
 
 def _call(source, who: str, what: str, t: float, p: np.ndarray):
-    """``source.<what>(t, p)``, an exception inside it a PluginError naming the source."""
-    try:
-        return getattr(source, what)(t, p)
-    except PluginError:
-        raise
-    except Exception as exc:
-        raise PluginError(
-            f"{who}: {what}() raised {type(exc).__name__}: {exc} at t = {t:.9g} s"
-        ) from exc
+    """``source.<what>(t, p)`` (:func:`~boomdyn.sim.protocols.call_plugin`)."""
+    return call_plugin(source, who, what, t, t, p)
 
 
 class WindField:

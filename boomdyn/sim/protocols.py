@@ -225,6 +225,19 @@ class PluginError(TypeError, ValueError):
 MESSAGE_LIMIT = 600
 
 
+def call_plugin(plugin, who: str, method: str, t: float, *args):
+    """``plugin.<method>(*args)`` at time ``t`` [s]; an exception inside it becomes a
+    PluginError naming the plug-in (``who``), the method and the time."""
+    try:
+        return getattr(plugin, method)(*args)
+    except PluginError:
+        raise
+    except Exception as exc:
+        raise PluginError(
+            f"{who}: {method}() raised {type(exc).__name__}: {exc} at t = {t:.9g} s"
+        ) from exc
+
+
 def describe(plugin, kind: str = "controller") -> str:
     """``kind 'name' (Class)`` of a plug-in, for messages (the class alone when it has no name
     or the name is the class's)."""
