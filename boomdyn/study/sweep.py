@@ -382,10 +382,12 @@ class _Pool:
         except (EOFError, OSError):
             return self._dead(w)
         w.case, self.idle_deaths = None, 0
-        self._finish(k, payload if kind == "ok" else lost_row(f"worker raised {payload}"))
         if not w.proc.is_alive():  # it sent its row, then died: no case lost
             w.stop()
-            return _Worker(self.ctx, self.spawn_args)
+            w = _Worker(self.ctx, self.spawn_args)
+        w = self._assign(w)  # the next case is out before this one is reported: no worker
+        # sits idle behind a progress line (a kill seen after it always costs a case)
+        self._finish(k, payload if kind == "ok" else lost_row(f"worker raised {payload}"))
         return w
 
     def _assign(self, w: _Worker) -> _Worker:
