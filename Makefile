@@ -10,15 +10,9 @@ BYTECODE := $(BIN)/python -m compileall -q boomdyn aero viewer > /dev/null
 # first, as the kernel build links it (~100 s of g++ when missing; without a compiler or Eigen's
 # headers one line says so and the Python loops are used)
 NATIVE_AUTO := $(BIN)/python -m boomdyn.base.native --auto
-# the kernels compiled ahead of time for this source tree (boomdyn/study/aot.py), if no valid build
-# of it exists (~20 s; a failed build prints one line and numba's JIT is used)
-AOT_AUTO := $(BYTECODE) && $(NATIVE_AUTO) && $(BIN)/python -m boomdyn.study.aot --auto
-# the tests that run again on numba's JIT (BOOMDYN_NO_AOT=1) after the suite ran on the AOT build
-JIT_TESTS := tests/test_aot.py tests/test_aero.py tests/test_integrators.py tests/test_dynamics.py \
-	tests/test_simulate.py tests/test_wind_fused.py tests/test_wake.py tests/test_turbulence.py \
-	tests/test_compiled.py
+SETUP := $(BYTECODE) && $(NATIVE_AUTO)
 
-.PHONY: venv test test-slow demo bench aot lint format clean
+.PHONY: venv test test-slow demo bench lint format clean
 
 # runtime and the viewer: what `make demo` (and a user) needs
 $(STAMP): pyproject.toml
@@ -35,34 +29,25 @@ $(DEV_STAMP): $(STAMP)
 	touch $(DEV_STAMP)
 
 venv: $(DEV_STAMP)
-	$(AOT_AUTO)
+	$(SETUP)
 
-# the suite with the AOT build in use, then the kernel tests again on numba's JIT (what a stale or
-# missing build, and any call the AOT argument check refuses, runs on)
 test: $(DEV_STAMP)
 	$(BIN)/ruff check .
-	$(AOT_AUTO)
+	$(SETUP)
 	BOOMDYN_TREE_CHECK=1 BOOMDYN_BUILDS_EXPECTED=$$(command -v g++ > /dev/null && echo 1) \
 		$(BIN)/python -m pytest -q
-	BOOMDYN_TREE_CHECK=1 BOOMDYN_NO_AOT=1 $(BIN)/python -m pytest -q $(JIT_TESTS)
 
 test-slow: $(DEV_STAMP)
-	$(AOT_AUTO)
+	$(SETUP)
 	$(BIN)/python -m pytest -q -m slow
 
 demo: $(STAMP)
-	$(AOT_AUTO)
+	$(SETUP)
 	$(BIN)/boomdyn study --out out/
-
-# rebuild the AOT kernels unconditionally (fails if the build does not validate); a process then
-# starts without numba (~0.55 s CPU less); any source edit makes a build stale until rebuilt
-aot: $(STAMP)
-	$(NATIVE_AUTO)
-	$(BIN)/python -m boomdyn.study.aot
 
 bench: $(DEV_STAMP)
 	$(BIN)/python -m pip install -q -e ".[bench]"
-	$(AOT_AUTO)
+	$(SETUP)
 	for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
 lint: $(DEV_STAMP)

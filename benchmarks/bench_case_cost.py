@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from boomdyn.analysis.trim import trim
-from boomdyn.base import jit
+from boomdyn.base import native
 from boomdyn.sim import compiled
 from boomdyn.sim.system import System
 from boomdyn.sim.wind_turbulence import _RECORDS
@@ -128,7 +128,7 @@ def campaign_samples(n=4, rounds=3) -> list:
 def main():
     s = System.build()
     tr = trim(s)
-    print(f"kernels: {'ahead-of-time build' if jit.aot_in_use() else 'numba JIT'}")
+    print(f"Pinocchio extension: {'loaded' if native.available() else native.why_missing()}")
     rows = case_times(s, tr)
     b = bare_calls(s, tr)
     aba = b["pin.aba (fext)"]

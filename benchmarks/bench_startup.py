@@ -8,8 +8,8 @@
 4. a sweep case as a sweep worker runs it (``run_case`` and its summary row, in process), per
    case against its right-hand-side calls x ``pin.aba``, for 8 cases of bench_sweep's grid.
 
-Whether the kernels came from the ahead-of-time build (``python -m boomdyn.study.aot``, which
-``make bench`` runs first) or numba's JIT is printed.
+Whether the Pinocchio extension (``boomdyn.base._pinshim``, built by ``pip install``) is loaded
+is printed.
 
 The commands run as subprocesses in interleaved rounds (every round runs each command once) and
 each figure is the best of the rounds, so that load from other jobs on the machine hits every
@@ -134,20 +134,18 @@ def scenario_totals(out: Path) -> tuple:
 
 
 def main():
-    from boomdyn.base import jit
+    from boomdyn.base import native
 
     heavy = help_imports()
-    print(f"kernels: {'ahead-of-time build' if jit.aot_in_use() else 'numba JIT (no valid build)'}")
+    print(f"Pinocchio extension: {'loaded' if native.available() else native.why_missing()}")
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         cli("run", "fig5b", "--out", str(d / "warm"), "--no-plots")  # numba cache loaded
-        jit = {"BOOMDYN_NO_AOT": "1"}
         cmds = {
             "help": (("--help",), None),
             "trim": (("trim",), None),
             "fig5a": (("run", "fig5a", "--out", str(d / "a")), None),
             "fig5a_noplot": (("run", "fig5a", "--out", str(d / "an"), "--no-plots"), None),
-            "fig5a_noplot_jit": (("run", "fig5a", "--out", str(d / "aj"), "--no-plots"), jit),
             "fig5b_noplot": (("run", "fig5b", "--out", str(d / "bn"), "--no-plots"), None),
         }
         best = {k: [float("inf"), float("inf")] for k in cmds}
@@ -159,10 +157,6 @@ def main():
             aba, aba_cpu = min(aba, aba_us()), min(aba_cpu, aba_us(cpu=True))
         sim_a, _ = scenario_totals(d / "a")
         sim_b, nfev_b = scenario_totals(d / "bn")
-        same = all(
-            (d / "an" / f).read_bytes() == (d / "aj" / f).read_bytes()
-            for f in ("lateral_0.1.csv", "lateral_0.5.csv", "lateral_1.0.csv", "summary.json")
-        )
     print(
         f"best of {ROUNDS} interleaved rounds (wall, and CPU user+sys); bare pin.aba {aba:.2f} us "
         f"wall, {aba_cpu:.2f} us CPU"
@@ -178,7 +172,6 @@ def main():
     for k, label, bar in (
         ("fig5a", "with its plot", "50"),
         ("fig5a_noplot", "--no-plots", "100"),
-        ("fig5a_noplot_jit", "--no-plots JIT", "-"),
     ):
         wall, cpu = best[k]
         print(
@@ -186,7 +179,6 @@ def main():
             f"simulated: {sim_a / wall:5.1f}x real time by wall, {sim_a / cpu:5.1f}x by CPU "
             f"(bar {bar}x)"
         )
-    print(f"  the same files with the ahead-of-time kernels and with the JIT: {same}")
     net = best["fig5b_noplot"][0] - best["trim"][0]
     net_cpu = best["fig5b_noplot"][1] - best["trim"][1]
     ideal, ideal_cpu = nfev_b * aba * 1e-6, nfev_b * aba_cpu * 1e-6

@@ -1,26 +1,20 @@
-"""What the build cache holds is never trusted unchecked, and pruning it removes only what boomdyn
+"""What boomdyn's cache holds is never trusted unchecked, and pruning it removes only what boomdyn
 made (issue 24, defects 3 and 9).
 
-A truncated or same-size corrupted kernel module or Pinocchio shim is never handed to the
-dynamic loader (whose failure is a bus error or an illegal instruction, not an exception): every
-file is hashed against the digest recorded when it was installed, whatever its size and time
-say. The Kane model's generated source carries its own digest. A cache folder set by the user
-(``BOOMDYN_AOT_DIR``) may hold the user's own files and folders: pruning never removes them.
+numba's cache files carry the SHA-256 of their bytes: a truncated or same-size corrupted one is
+compiled again, never loaded. The Kane model's generated source carries its own digest. Nothing
+waits on a FIFO put where a cache file should be. A cache folder set by the user
+(``BOOMDYN_CACHE``) may hold the user's own files and folders: pruning never removes them.
 """
 
-import importlib.machinery
-import json
 import os
-import shutil
 import subprocess
 import sys
 
 import pytest
 
-from boomdyn.base import jit, native
-from boomdyn.study import aot
-
-SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
+from boomdyn.base import jit
+from boomdyn.base.cache import cache_dir
 
 
 def _corrupt_same_size(path):
@@ -38,91 +32,6 @@ def _truncate(path):
     st = path.stat()
     with open(path, "r+b") as fh:
         fh.truncate(st.st_size // 2)
-
-
-# ------------------------------------------------------------------ the Pinocchio shim
-@pytest.fixture
-def fake_shim(tmp_path, monkeypatch):
-    """A 'build' of the shim installed as the build installs one (file, then its record)."""
-    monkeypatch.setenv("BOOMDYN_NATIVE_DIR", str(tmp_path))
-    monkeypatch.setattr(native, "identity", lambda: "0123456789abcdef")
-    monkeypatch.setattr(native, "_DISABLED", False)
-    path = native.build_path("0123456789abcdef")
-    path.write_bytes(os.urandom(200_000))
-    native._write_record(path)
-    assert native.installed_identity() == "0123456789abcdef"
-    return path
-
-
-@pytest.mark.parametrize("damage", [_truncate, _corrupt_same_size])
-def test_a_damaged_shim_is_never_trusted(fake_shim, damage):
-    damage(fake_shim)
-    assert native.installed_identity() is None and native.find() is None
-    assert native.preload(fake_shim) is False
-
-
-# ------------------------------------------------------------------ the AOT kernel build
-def _fake_build(d, digest="f" * 16):
-    """A table and module as :func:`boomdyn.study.aot._install` leaves them."""
-    name = jit.module_name(digest)
-    src = d / "src"
-    src.mkdir()
-    (src / f"{name}{SUFFIX}").write_bytes(os.urandom(300_000))
-    (src / "calls.pkl").write_bytes(b"calls")
-    so = aot._install(src, name, dict(validated=True, source_hash=digest, kernels={}))
-    return so
-
-
-@pytest.mark.parametrize("damage", [_truncate, _corrupt_same_size])
-def test_a_damaged_kernel_module_is_never_trusted(tmp_path, monkeypatch, damage):
-    monkeypatch.setenv("BOOMDYN_AOT_DIR", str(tmp_path))
-    so = _fake_build(tmp_path)
-    assert jit.find_build("f" * 16) is not None
-    damage(so)
-    assert jit.find_build("f" * 16) is None  # so `--auto` builds again instead of "nothing to do"
-
-
-def test_a_table_without_digests_is_not_trusted(tmp_path, monkeypatch):
-    monkeypatch.setenv("BOOMDYN_AOT_DIR", str(tmp_path))
-    so = _fake_build(tmp_path)
-    t = tmp_path / f"{jit.module_name('f' * 16)}.json"
-    table = json.loads(t.read_text())
-    del table["sha256"]
-    t.write_text(json.dumps(table))
-    assert so.is_file() and jit.find_build("f" * 16) is None
-
-
-def _real_build():
-    found = jit.find_build()
-    if found is None:
-        pytest.skip("no valid AOT build of this tree (make venv builds one)")
-    return found
-
-
-@pytest.mark.parametrize("damage", [_truncate, _corrupt_same_size])
-def test_commands_survive_a_damaged_real_build(tmp_path, damage):
-    """A copy of the real build in a cache of its own, damaged: commands run on the JIT, with
-    no crash and the same result (``boomdyn trim --json`` runs the aerodynamics kernels)."""
-    name, path, table = _real_build()
-    cache = tmp_path / "cache"
-    shutil.copytree(path.parent, cache, ignore=shutil.ignore_patterns("numba", "pinshim_*"))
-    env = {k: v for k, v in os.environ.items() if k != "BOOMDYN_NO_AOT"}
-    env |= {"BOOMDYN_AOT_DIR": str(cache), "BOOMDYN_NATIVE_DIR": str(native.shim_dir())}
-    code = "import sys; from boomdyn.base import jit; print(jit.aot_in_use())"
-    probe = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert probe.stdout.split() == ["True"], probe.stderr
-    good = subprocess.run(
-        [sys.executable, "-m", "boomdyn.cli", "trim", "--json"], env=env, capture_output=True
-    )
-    damage(cache / table["module_file"])
-    for argv in (["scenarios"], ["trim", "--json"]):
-        p = subprocess.run(
-            [sys.executable, "-m", "boomdyn.cli", *argv], env=env, capture_output=True, timeout=600
-        )
-        assert p.returncode == 0, (argv, p.returncode, p.stderr[-500:])
-    assert p.stdout == good.stdout
-    probe = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert probe.stdout.split() == ["False"]
 
 
 # ------------------------------------------------------------------ the Kane model's source
@@ -143,10 +52,9 @@ def test_the_kane_cache_is_checked_by_its_digest(tmp_path):
 
 # ------------------------------------------------------------------ pruning (defect 9)
 def test_pruning_a_users_cache_folder_removes_only_boomdyns_own(tmp_path, monkeypatch):
-    """BOOMDYN_AOT_DIR at a folder of the user's: the user's sub-folders and files survive every
-    pruning, also when they are named like boomdyn's; boomdyn's own surplus builds go."""
-    monkeypatch.setenv("BOOMDYN_AOT_DIR", str(tmp_path))
-    monkeypatch.setenv("BOOMDYN_NATIVE_DIR", str(tmp_path))
+    """BOOMDYN_CACHE at a folder of the user's: the user's sub-folders and files survive every
+    pruning, also when they are named like boomdyn's; boomdyn's own surplus numba caches go."""
+    monkeypatch.setenv("BOOMDYN_CACHE", str(tmp_path))
     user = [
         tmp_path / "numba" / "my-notes",
         tmp_path / "numba" / "0123456789abcdef",  # a digest-like name, not marked as ours
@@ -155,15 +63,8 @@ def test_pruning_a_users_cache_folder_removes_only_boomdyns_own(tmp_path, monkey
     for d in user:
         d.mkdir(parents=True)
         (d / "keep.txt").write_text("mine")
-    user_files = [
-        tmp_path / "pinshim_notes.txt",
-        tmp_path / f"pinshim_{'a' * 16}{SUFFIX}",  # no record: not a build of ours
-        tmp_path / "boomdyn_kernels_mine.json",
-        tmp_path / f"boomdyn_kernels_{'1' * 16}.json",  # not a table
-        tmp_path / f"boomdyn_kernels_{'f' * 16}-notes.txt",
-    ]
-    for f in user_files:
-        f.write_text("[1, 2]")
+    user_file = tmp_path / "numba" / "notes.txt"
+    user_file.write_text("[1, 2]")
     ours = []
     for k in range(6):  # boomdyn's numba caches of six trees, oldest first
         d = tmp_path / "numba" / f"{k:016x}"
@@ -171,42 +72,19 @@ def test_pruning_a_users_cache_folder_removes_only_boomdyns_own(tmp_path, monkey
         (d / jit.NUMBA_CACHE_MARK).touch()
         os.utime(d, (1000 + k, 1000 + k))
         ours.append(d)
-    current = tmp_path / "numba" / f"{99:016x}"
+    current = cache_dir() / "numba" / f"{99:016x}"
     current.mkdir()
     jit._prune_numba_caches(current)
     assert [d.exists() for d in ours] == [False, False, False, True, True, True]
-    old_aot = _fake_build(tmp_path, "e" * 16)
-    t_old = tmp_path / f"{jit.module_name('e' * 16)}.json"
-    os.utime(t_old, (1000, 1000))
-    assert aot.prune(tmp_path, jit.module_name("f" * 16), keep=0) == [jit.module_name("e" * 16)]
-    assert not old_aot.exists() and not t_old.exists()
-    shim = native.build_path("b" * 16)
-    shim.write_bytes(b"x" * 100)
-    native._write_record(shim)
-    os.utime(shim, (1000, 1000))
-    assert native.prune(native.build_path("c" * 16), keep=0) == [shim]
     for d in user:
         assert (d / "keep.txt").read_text() == "mine"
-    for f in user_files:
-        assert f.read_text() == "[1, 2]"
-
-
-@pytest.mark.skipif(
-    os.environ.get("BOOMDYN_BUILDS_EXPECTED") != "1",
-    reason="only where make test ran the builds on a machine with a compiler",
-)
-def test_make_built_and_validated_both_builds():
-    """``make test`` builds the shim and the kernels before the suite (never failing the
-    install); on a machine with a compiler both must be there, valid for this tree: else the
-    tests that need a real build would skip, and a build that no longer validates would go
-    unseen."""
-    assert native.find() is not None, "no valid Pinocchio shim build"
-    assert jit.find_build() is not None, "no valid AOT kernel build of this tree"
+    assert user_file.read_text() == "[1, 2]"
 
 
 NUMBA_PROBE = """
 import sys
 from boomdyn.base import jit
+from boomdyn.base.cache import cache_dir
 jit.prepare_numba()
 import numba
 
@@ -244,39 +122,17 @@ def test_a_damaged_numba_cache_is_compiled_again_not_loaded(tmp_path):
             assert jit._unsealed(f.read_bytes()) is not None
 
 
-def test_cache_reads_never_block_on_a_fifo(tmp_path, monkeypatch):
-    """A FIFO where a build's record, table or module should be is not a build: nothing waits
-    on it (every command hung on a FIFO at the shim's record)."""
+def test_cache_reads_never_block_on_a_fifo(tmp_path):
+    """A FIFO where a cache file should be is not one: nothing waits on it (every command hung
+    on a FIFO put at a build's record)."""
     from boomdyn.base.cache import read_regular
 
-    monkeypatch.setenv("BOOMDYN_NATIVE_DIR", str(tmp_path))
-    monkeypatch.setenv("BOOMDYN_AOT_DIR", str(tmp_path))
-    monkeypatch.setattr(native, "identity", lambda: "0123456789abcdef")
-    monkeypatch.setattr(native, "_DISABLED", False)
-    shim = native.build_path("0123456789abcdef")
-    shim.write_bytes(b"x" * 1000)
-    os.mkfifo(native._record_path(shim))
-    assert native.installed_identity() is None and not native._ours(shim)
-    os.mkfifo(tmp_path / f"{jit.module_name('f' * 16)}.json")
-    assert jit.find_build("f" * 16) is None
-    assert read_regular(native._record_path(shim)) is None
-    assert native.prune(native.build_path("c" * 16), keep=0) == []
-
-
-def test_shim_pruning_spares_files_its_records_do_not_vouch_for(tmp_path, monkeypatch):
-    monkeypatch.setenv("BOOMDYN_NATIVE_DIR", str(tmp_path))
-    mine = native.build_path("a" * 16)
-    mine.write_bytes(b"the user's own file")
-    native._record_path(mine).write_text('{"sha256": "not-the-hash", "size": 19}')
-    folder = native.build_path("d" * 16)
-    folder.mkdir()
-    native._record_path(folder).write_text('{"sha256": "x"}')
-    old = native.build_path("b" * 16)
-    old.write_bytes(b"an old build")
-    native._write_record(old)
-    assert native.prune(native.build_path("c" * 16), keep=0) == [old]
-    assert mine.read_bytes() == b"the user's own file" and folder.is_dir()
-    assert native._record_path(mine).exists() and native._record_path(folder).exists()
+    fifo = tmp_path / "index.nbi"
+    os.mkfifo(fifo)
+    assert read_regular(fifo) is None
+    assert jit._unsealed(read_regular(fifo)) is None
+    (tmp_path / "link").symlink_to(tmp_path / "missing")
+    assert read_regular(tmp_path / "link") is None and read_regular(tmp_path) is None
 
 
 def test_numba_pruning_leaves_a_users_files_inside_boomdyns_folders(tmp_path):
@@ -288,3 +144,61 @@ def test_numba_pruning_leaves_a_users_files_inside_boomdyns_folders(tmp_path):
     (d / "notes.txt").write_text("mine")
     jit._remove_numba_files(d)
     assert sorted(p.name for p in d.rglob("*")) == ["notes.txt"]
+
+
+def test_the_cache_folder(tmp_path, monkeypatch):
+    """``$BOOMDYN_CACHE``, else (deprecated) ``$BOOMDYN_AOT_DIR``, else ``$XDG_CACHE_HOME/boomdyn``,
+    else ``~/.cache/boomdyn``."""
+    for var in ("BOOMDYN_CACHE", "BOOMDYN_AOT_DIR", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert cache_dir() == tmp_path / "home" / ".cache" / "boomdyn"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "xdg" / "boomdyn"
+    monkeypatch.setenv("BOOMDYN_AOT_DIR", str(tmp_path / "old"))
+    assert cache_dir() == tmp_path / "old"
+    monkeypatch.setenv("BOOMDYN_CACHE", str(tmp_path / "mine"))
+    assert cache_dir() == tmp_path / "mine"
+
+
+def test_numba_cache_follows_the_source_tree(tmp_path):
+    """numba's on-disk cache lives in a folder of the source tree's identity (a caller cached
+    before an edit of a callee in another file is never reused), the caches of other trees
+    beyond the newest three are removed, and a NUMBA_CACHE_DIR the user set is kept."""
+    import time
+
+    others = tmp_path / "numba"
+    old = [f"{i:016x}" for i in range(5)]  # boomdyn's caches of five other trees
+    for i, name in enumerate(old):
+        (others / name).mkdir(parents=True)
+        (others / name / jit.NUMBA_CACHE_MARK).touch()
+        os.utime(others / name, (time.time() - 1000 * (i + 1),) * 2)
+    code = (
+        "import os; from boomdyn.base import jit; jit.prepare_numba(); "
+        "print(os.environ.get('NUMBA_CACHE_DIR'), jit.source_hash())"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["BOOMDYN_CACHE"] = str(tmp_path)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    where, digest = out.stdout.split()
+    assert where == str(others / digest)
+    assert sorted(p.name for p in others.iterdir()) == sorted([*old[:3], digest])
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "mine")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.split()[0] == str(tmp_path / "mine")
+
+
+def test_source_hash_covers_every_source_file(tmp_path, monkeypatch):
+    """Any edit of a .py file of boomdyn or aero is another numba cache folder."""
+    import shutil
+
+    for top in ("boomdyn", "aero"):
+        shutil.copytree(
+            jit._ROOT / top, tmp_path / top, ignore=shutil.ignore_patterns("*.so", "__pycache__")
+        )
+    monkeypatch.setattr(jit, "_ROOT", tmp_path)
+    h0 = jit.source_hash()
+    assert h0 == jit.source_hash()
+    f = tmp_path / "aero" / "boom.py"
+    f.write_text(f.read_text() + "\n# an edit\n")
+    assert jit.source_hash() != h0

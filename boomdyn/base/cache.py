@@ -1,5 +1,5 @@
-"""Where boomdyn keeps what it builds for this machine (kernel builds, the Pinocchio shim,
-numba's cache of this source tree)."""
+"""Where boomdyn keeps what it makes for this machine (numba's cache of this source tree), and
+how it reads what is kept there."""
 
 from __future__ import annotations
 
@@ -8,10 +8,13 @@ from pathlib import Path
 
 
 def cache_dir() -> Path:
-    """Folder of the builds: ``$BOOMDYN_AOT_DIR``, else ``$XDG_CACHE_HOME/boomdyn``, else
-    ``~/.cache/boomdyn``. It may be a user's own folder: boomdyn removes only what it made."""
-    if os.environ.get("BOOMDYN_AOT_DIR"):
-        return Path(os.environ["BOOMDYN_AOT_DIR"])
+    """Folder of boomdyn's caches: ``$BOOMDYN_CACHE`` (the Kane model's cache folder too), else
+    ``$XDG_CACHE_HOME/boomdyn``, else ``~/.cache/boomdyn``. It may be a user's own folder:
+    boomdyn removes only what it made. (``$BOOMDYN_AOT_DIR``, its former name, is still read:
+    deprecated, removed when tests/test_compiled.py no longer sets it.)"""
+    for var in ("BOOMDYN_CACHE", "BOOMDYN_AOT_DIR"):
+        if os.environ.get(var):
+            return Path(os.environ[var])
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "boomdyn"
 

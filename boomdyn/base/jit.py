@@ -1,33 +1,21 @@
-"""``njit``: the compiled kernels, from an ahead-of-time build, numba's JIT, or plain Python.
+"""``njit``: the compiled kernels, from numba's JIT or as plain Python.
 
 The aerodynamic, dynamics and integrator kernels are written once, in plain scalar Python that
-numba compiles. Where they come from, in order:
+numba compiles:
 
-1. **an ahead-of-time (AOT) build** of exactly this source tree (``python -m boomdyn.study.aot``,
-   run by ``make venv``, ``make demo``, ``make test`` and ``make bench`` when missing, or ``make
-   aot``; numba's ``pycc`` turns the same kernels into an ordinary extension module). Loading it
-   costs ~1 ms and needs no numba at all; numba's JIT costs ~0.2 s of import and ~0.35 s of first
-   load from its cache (its type registries, which import scipy.linalg) in every process, which
-   was most of a short ``boomdyn run``. The build is used only when the SHA-256 of every ``.py``
-   file of ``boomdyn`` and ``aero`` and the numba, numpy and Python versions match the ones it was
-   built and validated from (:mod:`boomdyn.study.aot`); any edit falls back to 2. An AOT function
-   has one signature and, unlike the JIT, checks nothing itself (a float passed for an int64 is
-   truncated, a wrong dtype reads garbage, a wrong ndim crashes, a read-only array is written), so
-   each one is called through a check of the exact type of every argument (:func:`_checked`),
-   and any call whose types are not exactly the exported ones goes to the JIT;
-2. **numba's JIT** with its on-disk cache (imported only when a kernel first needs it);
-3. **plain Python** (``BOOMDYN_NO_NUMBA=1``, or numba not installed): same code, slower.
-
-``BOOMDYN_NO_AOT=1`` skips 1 (the build's own workload runs so).
+1. **numba's JIT**, lazily: a kernel is compiled at its first call (numba is imported only then,
+   not when a module defining kernels is imported, e.g. for ``--help``), and kept in numba's
+   on-disk cache of this source tree (:func:`prepare_numba`: one folder per
+   :func:`source_hash`, every cache file sealed by its SHA-256, :func:`seal_numba_cache`);
+2. **plain Python** where numba is absent (``BOOMDYN_NO_NUMBA=1``, or numba not installed): the
+   same code, slower.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
-import importlib.machinery
 import importlib.util
-import json
 import os
 import sys
 import types
@@ -36,21 +24,16 @@ from pathlib import Path
 from boomdyn.base.cache import cache_dir, read_regular
 
 _NO_NUMBA = bool(os.environ.get("BOOMDYN_NO_NUMBA"))
-_NO_AOT = _NO_NUMBA or bool(os.environ.get("BOOMDYN_NO_AOT"))
 
-#: every decorated kernel, key -> plain Python function (the build compiles these)
+#: every decorated kernel, key -> plain Python function
 KERNELS: dict = {}
 
 _ROOT = Path(__file__).resolve().parents[2]  # holds the boomdyn and aero packages
 
 
 def kernel_key(fn) -> str:
-    """``module:qualname`` of a kernel, its name in the AOT build."""
+    """``module:qualname`` of a kernel."""
     return f"{fn.__module__}:{fn.__qualname__}"
-
-
-def export_name(key: str) -> str:
-    return key.replace(".", "_").replace(":", "__")
 
 
 def _numba_version_bytes() -> bytes:
@@ -64,142 +47,29 @@ def _numba_version_bytes() -> bytes:
 
 
 def source_hash() -> str:
-    """SHA-256 (hex, first 16) over every .py file of boomdyn and aero (relative path and bytes),
-    the numba, numpy and Python versions and the identity of the installed Pinocchio shim
-    (:mod:`boomdyn.base.native`, or none: a build made with the shim holds the compiled loops
-    that call it): the identity an AOT build is valid for."""
+    """SHA-256 (hex, first 16) over every .py file of boomdyn and aero (relative path and bytes)
+    and the numba, numpy and Python versions: the identity of this source tree's numba cache
+    (:func:`prepare_numba`)."""
     import numpy as np
-
-    from boomdyn.base.native import installed_identity
 
     h = hashlib.sha256()
     for top in ("boomdyn", "aero"):
         for p in sorted((_ROOT / top).rglob("*.py")):
             h.update(str(p.relative_to(_ROOT)).encode() + b"\0" + p.read_bytes() + b"\0")
     h.update(_numba_version_bytes() + f"{np.__version__} {sys.version}".encode())
-    h.update(f" shim {installed_identity()}".encode())
     return h.hexdigest()[:16]
 
 
-def module_name(digest: str) -> str:
-    return f"boomdyn_kernels_{digest}"
-
-
-def find_build(digest: str | None = None):
-    """(module name, path of the extension module, signature table) of the validated AOT build of
-    this source tree (or of ``digest``) in :func:`cache_dir`, or None. The table (JSON, written
-    last and atomically by the build) names the module file, which no build overwrites: two
-    concurrent builds leave one complete pair."""
-    name = module_name(digest or source_hash())
-    d = cache_dir()
-    raw = read_regular(d / f"{name}.json")  # never a FIFO's blocking read
-    try:
-        table = json.loads(raw) if raw is not None else None
-    except ValueError:
-        return None
-    if not isinstance(table, dict) or not table.get("validated"):
-        return None
-    path = d / str(table.get("module_file", ""))
-    if path.parent != d or not path.is_file() or not _files_intact(d, table):
-        return None
-    if table.get("native_file") and _native_file(table) is None:
-        return None  # its compiled loops' shim is gone (pruned, or the cache moved): stale
-    return name, path, table
-
-
-#: the files of an AOT build whose bytes its table's SHA-256 digests vouch for
-BUILD_FILES = ("module_file", "checker_file", "entries_file")
-
-
-def file_digest(path) -> str | None:
-    """SHA-256 (hex) of the bytes of regular file ``path``; None if it is none (missing, a
-    link, a FIFO, a device)."""
-    data = read_regular(path)
-    return None if data is None else hashlib.sha256(data).hexdigest()
-
-
-def _files_intact(d: Path, table: dict) -> bool:
-    """Whether every file an AOT build's table names has the SHA-256 recorded when it was
-    installed (always hashed, a few ms: a truncated or corrupted module is never handed to the
-    dynamic loader, whose failure on a damaged ELF file is a bus error or an illegal
-    instruction, not an exception). A table without digests is not trusted."""
-    digests = table.get("sha256")
-    if not isinstance(digests, dict):
-        return False
-    for key in BUILD_FILES:
-        if not table.get(key) and key != "module_file":
-            continue
-        path = d / str(table.get(key))
-        if path.parent != d or digests.get(key) is None or digests.get(key) != file_digest(path):
-            return False
-    return True
-
-
-def _native_file(table):
-    """The intact Pinocchio shim (:mod:`boomdyn.base.native`) an AOT build's compiled loops
-    call, or None."""
-    from boomdyn.base import native
-
-    path = native.shim_dir() / str(table["native_file"])
-    return path if path.parent == native.shim_dir() and native._intact(path) else None
-
-
-def _load_extension(name: str, path) -> types.ModuleType:
-    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-    spec = importlib.util.spec_from_file_location(name, str(path), loader=loader)
-    mod = importlib.util.module_from_spec(spec)
-    loader.exec_module(mod)
-    return mod
-
-
-def _load_aot():
-    """(module, specs, C argument check or None) of the AOT build of this source tree, or
-    (None, {}, None)."""
-    if _NO_AOT:
-        return None, {}, None
-    try:
-        found = find_build()
-        if found is None:
-            return None, {}, None
-        name, path, table = found
-        if table.get("native_file"):  # the shim first, its symbols global: the module calls them
-            from boomdyn.base import native
-
-            if not native.preload(_native_file(table)):
-                return None, {}, None
-        mod = _load_extension(name, path)
-        ok = None
-        if table.get("checker_file"):
-            import numpy as np
-
-            chk = _load_extension("_boomdyn_argcheck", path.parent / table["checker_file"])
-            chk.setup(np.float64, np.int64, np.bool_)
-            ok = chk.ok
-            if table.get("entries_file"):
-                _load_entry_code(path.parent / str(table["entries_file"]))
-        return mod, table["kernels"], ok
-    except Exception:  # an unreadable or foreign build: the JIT does the same work
-        return None, {}, None
-
-
-_AOT: list = []  # [(module, specs, C check)] once loaded
-
-
-def _aot():
-    if not _AOT:
-        _AOT.append(_load_aot())
-    return _AOT[0]
-
-
+# deprecated stubs, removed when compiled.py no longer calls them (there is no ahead-of-time
+# build any more: the kernels always come from numba's JIT or plain Python)
 def aot_in_use() -> bool:
-    """True when the kernels come from an AOT build of this source tree."""
-    return _aot()[0] is not None
+    """Always False (no ahead-of-time build exists)."""
+    return False
 
 
 def aot_exported(kernel) -> bool:
-    """Whether the AOT build in use exports ``kernel`` (a decorated kernel)."""
-    fn = getattr(kernel, "__boomdyn_kernel__", kernel)
-    return kernel_key(fn) in _aot()[1]
+    """Always True (every kernel is compiled by the JIT when it is first needed)."""
+    return True
 
 
 _DISPATCHERS: dict = {}  # key -> numba dispatcher (JIT), made on demand
@@ -222,8 +92,8 @@ def prepare_numba() -> None:
     tree's identity, ``cache_dir()/numba/<source_hash()>``, unless ``NUMBA_CACHE_DIR`` is set.
     numba checks a cached function against its own source file only, not against the kernels
     it calls: a caller cached before an edit of a callee in another file would keep the callee's
-    old code (and an AOT build, made from numba's compilations, with it). The caches of other
-    trees beyond the newest :data:`NUMBA_CACHES_KEPT` are removed."""
+    old code. The caches of other trees beyond the newest :data:`NUMBA_CACHES_KEPT` are
+    removed."""
     if _NUMBA_READY:
         return
     _NUMBA_READY.append(True)
@@ -367,9 +237,10 @@ def _remove_numba_files(folder: Path) -> None:
 
 def jit_dispatcher(fn):
     """The numba JIT dispatcher of kernel ``fn``. Kernels it calls are bound to their JIT
-    dispatchers too (in a copy of its globals), since numba cannot call an AOT function; a
-    module's ``__boomdyn_jit_globals__()``, if it has one, adds names that exist only for numba
-    (the external C functions of :mod:`boomdyn.sim.compiled`)."""
+    dispatchers too (in a copy of its globals), since numba cannot call the lazy wrapper a
+    module's name may still hold (:func:`_lazy`); a module's ``__boomdyn_jit_globals__()``, if it
+    has one, adds names that exist only for numba (the external C functions of
+    :mod:`boomdyn.sim.compiled`)."""
     key = kernel_key(fn)
     if key not in _DISPATCHERS:  # at a first call (its module loaded)
         prepare_numba()
@@ -402,161 +273,10 @@ def borrowing(fn):
     of the right-hand side of :mod:`boomdyn.sim.compiled`, a quarter of its cost). Only for a
     kernel that allocates no array and returns none, every array it reads being owned by its
     caller for the whole call (numba refuses to compile an allocation in it). The arithmetic is
-    the same; an AOT build's exported entry of it keeps the build's own reference counting, the
-    copy its callers compile in does not. Every other kernel is compiled with the counting (it
-    does not inherit a borrowing caller's setting). Above or below :func:`njit`, the same."""
+    the same. Every other kernel is compiled with the counting (it does not inherit a borrowing
+    caller's setting). Above or below :func:`njit`, the same."""
     getattr(fn, "__boomdyn_kernel__", fn).__boomdyn_borrowing__ = True
     return fn
-
-
-#: exported scalar type -> the Python types that numba's JIT types as exactly that
-_SCALARS = {"float64": ("float", "float64"), "int64": ("int", "int64"), "bool": ("bool", "bool_")}
-
-
-def _arg_check(i: int, item, env: dict) -> str | None:
-    """Python condition that argument ``a{i}`` is exactly of exported type ``item`` (numba's
-    ``typeof`` of it would be that type), binding its constants in ``env``; None if ``item`` is
-    not a type this check knows (the kernel then goes to the JIT).
-
-    ``item`` is ``["scalar", name]`` or ``["array", dtype, ndim, written]``: an ndarray (no
-    subclass, no list) of that dtype (any byte-order-equal descriptor) and ndim, in any memory
-    layout; if the kernel may write it (``written``, found by the build), also aligned and
-    writeable (a read-only array is a different numba type, which the JIT refuses to write)."""
-    import builtins
-
-    import numpy as np
-
-    a = f"a{i}"
-    if item[0] == "scalar" and item[1] in _SCALARS:
-        py, npt = _SCALARS[item[1]]
-        env[f"_t{i}"], env[f"_u{i}"] = getattr(builtins, py), getattr(np, npt)
-        return f"(type({a}) is _t{i} or type({a}) is _u{i})"
-    if item[0] == "array" and len(item) in (3, 4):
-        try:
-            env[f"_dt{i}"] = np.dtype(item[1])
-        except TypeError:
-            return None
-        cond = (
-            f"type({a}) is _nd and ({a}.dtype is _dt{i} or {a}.dtype == _dt{i})"
-            f" and {a}.ndim == {int(item[2])}"
-        )
-        written = item[3] if len(item) == 4 else True  # an old table: assume written
-        return cond + (f" and {a}.flags.behaved" if written else "")
-    return None
-
-
-def _spec_bytes(spec) -> bytes | None:
-    """``spec`` for the C check (``boomdyn.study.aot.CHECKER_C``): kind, numpy type number, ndim,
-    written, one byte each per argument; None if it holds a type the check does not know."""
-    import numpy as np
-
-    out = bytearray()
-    for item in spec:
-        if item[0] == "scalar" and item[1] in _SCALARS:
-            out += bytes([ord({"float64": "f", "int64": "i", "bool": "b"}[item[1]]), 0, 0, 0])
-        elif item[0] == "array" and len(item) == 4:
-            try:
-                num = np.dtype(item[1]).num
-            except TypeError:
-                return None
-            if not (0 <= num < 256 and 0 <= item[2] < 256):
-                return None
-            out += bytes([ord("a"), num, item[2], bool(item[3])])
-        else:
-            return None
-    return bytes(out)
-
-
-#: the code of the generated entries by their text: with the C check, the text depends only on
-#: the number of arguments, so each count is compiled once (~0.2 ms a compile of 50 arguments);
-#: an AOT build ships the code of its entries with the C check (``entries_file``), loaded with it
-_ENTRY_CODE: dict = {}
-
-
-def _entry_text(args: str, cond: str, call: str) -> str:
-    return f"def _entry({args}):\n    if {cond}:\n        {call}\n    return _jit()({args})\n"
-
-
-def entry_source(n: int) -> str:
-    """The text of an entry with the C argument check for a kernel of ``n`` arguments."""
-    args = ", ".join(f"a{i}" for i in range(n))
-    return _entry_text(args, f"_ok(_spec, {args})", f"return _aot({args})")
-
-
-def entry_code(texts) -> bytes:
-    """``marshal`` of {text: code} of the entry ``texts`` (the AOT build's ``entries_file``)."""
-    import marshal
-
-    out = {}
-    for src in texts:
-        scope: dict = {}
-        exec(src, scope)  # noqa: S102 - entry_source's own text
-        out[src] = scope["_entry"].__code__
-    return marshal.dumps(out)
-
-
-def _load_entry_code(path) -> None:
-    """Add an AOT build's compiled entries to :data:`_ENTRY_CODE` (ignored if unreadable: they
-    are compiled as needed)."""
-    import marshal
-
-    try:
-        got = marshal.loads(path.read_bytes())
-    except (OSError, ValueError, EOFError, TypeError):
-        return
-    if isinstance(got, dict):
-        code = type(_entry_text.__code__)
-        _ENTRY_CODE.update(
-            {k: v for k, v in got.items() if isinstance(k, str) and isinstance(v, code)}
-        )
-
-
-def _checked(fn, aot_fn, spec, ok=None):
-    """``aot_fn`` behind a check that every argument is exactly of its exported type (generated
-    code), with the C check ``ok`` of the build (``boomdyn.study.aot.CHECKER_C``) or else the
-    Python conditions of :func:`_arg_check`; any other call goes to the JIT, which handles every
-    type. Per call on the 16-array aerodynamics kernel: 1.4 us with the C check, 2.3 us with the
-    Python one, against 1.2 us for the bare AOT function and 1.55 us for numba's own dispatch.
-    None if the table holds a type the check does not know."""
-    import numpy as np
-
-    code = fn.__code__
-    if code.co_argcount != len(spec) or fn.__defaults__ or code.co_kwonlyargcount:
-        return None  # defaults or keyword-only arguments: not the exported signature
-    if code.co_flags & 0xC:
-        return None  # *args, **kwargs
-    env = {"_aot": aot_fn, "_jit": lambda: jit_dispatcher(fn), "_nd": np.ndarray}
-    env["_spec"] = _spec_bytes(spec) if ok is not None else None
-    if env["_spec"] is not None:
-        env["_ok"] = ok
-        src = entry_source(len(spec))
-    else:
-        args = ", ".join(f"a{i}" for i in range(len(spec)))
-        call = f"return _aot({args})"
-        conds = [_arg_check(i, item, env) for i, item in enumerate(spec)]
-        if any(c is None for c in conds):
-            return None
-        cond = " and ".join(conds) or "True"
-        if any(item == ["scalar", "int64"] for item in spec):
-            # a Python int beyond int64 overflows the AOT function's conversion (the JIT: uint64)
-            call = f"try:\n            {call}\n        except OverflowError:\n            pass"
-        src = _entry_text(args, cond, call)
-    code = _ENTRY_CODE.get(src)
-    if code is None:  # compiled once per text (with the C check: per argument count)
-        scope: dict = {}
-        exec(src, scope)  # noqa: S102 - generated from the build's own signature table
-        code = _ENTRY_CODE[src] = scope["_entry"].__code__
-    code = code.replace(co_name=fn.__name__, co_qualname=fn.__qualname__)  # for tracebacks
-    w = types.FunctionType(code, env, fn.__name__)
-    w.__doc__, w.__qualname__, w.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
-    w.__boomdyn_kernel__ = fn
-    w.__boomdyn_aot__ = aot_fn
-    return w
-
-
-#: set by the AOT build (boomdyn.study.aot) while its workload runs: called as ``hook(fn, args)``
-#: for every call of a kernel from Python instead of the dispatcher (which it then calls itself)
-CALL_HOOK = None
 
 
 def float_array(x, n: int, ndim: int = 1, what: str = "values"):
@@ -576,37 +296,21 @@ def float_array(x, n: int, ndim: int = 1, what: str = "values"):
 
 
 def direct(kernel):
-    """The callable behind ``kernel`` (a function made by :func:`njit`) without the per-call
-    argument check of the AOT build: the AOT function itself, else numba's dispatcher (which
-    dispatches on the types itself), else the plain function.
-
-    Only for a caller that passes the types the kernel is always called with from that call
-    site (its own float64 buffers, checked once), on a hot path where the check of every array
-    is a real share; a wrong dtype or dimension reads garbage from an AOT function, a float
-    for an int64 is truncated, a read-only array is written.
-
-    While the AOT build's workload runs (:data:`CALL_HOOK` set), ``kernel`` itself: its calls
-    must be recorded, or the build would not export it (and every process would import numba
-    for it).
-    """
-    if CALL_HOOK is not None:
-        return kernel
-    aot_fn = getattr(kernel, "__boomdyn_aot__", None)
-    if aot_fn is not None:
-        return aot_fn
+    """The callable behind ``kernel`` (a function made by :func:`njit`): numba's dispatcher
+    (which dispatches on the types itself; compiled now if it was not yet), else the plain
+    function. For a hot path that calls the kernel many times: it skips the lazy first-call
+    wrapper."""
     fn = getattr(kernel, "__boomdyn_kernel__", kernel)
     return jit_dispatcher(fn) if HAVE_NUMBA else fn
 
 
 def _lazy(fn):
-    """A kernel compiled by the JIT at its first call (missing from the AOT build, or no AOT
-    build: then numba is imported only when a kernel first runs, not when a module defining one
-    is imported, e.g. for ``--help``). The first call rebinds the module's name to the numba
-    dispatcher, so later calls from that module go to numba directly."""
+    """A kernel compiled by the JIT at its first call (numba is imported only when a kernel first
+    runs, not when a module defining one is imported, e.g. for ``--help``). The first call
+    rebinds the module's name to the numba dispatcher, so later calls from that module go to
+    numba directly."""
 
     def call(*args):
-        if CALL_HOOK is not None:  # the build records the calls from Python; no rebinding
-            return CALL_HOOK(fn, args)
         disp = jit_dispatcher(fn)
         mod = sys.modules.get(fn.__module__)
         if mod is not None and getattr(mod, fn.__name__, None) is call:
@@ -627,17 +331,9 @@ except ImportError:  # pragma: no cover - exercised with BOOMDYN_NO_NUMBA=1
 
 
 def njit(fn):
-    """Compile kernel ``fn`` (see the module docstring for where the machine code comes from)."""
+    """Compile kernel ``fn`` with numba's JIT at its first call, or leave it plain Python where
+    numba is absent (see the module docstring)."""
     KERNELS[kernel_key(fn)] = fn
     if not HAVE_NUMBA:
         return fn
-    mod, specs, ok = _aot()
-    key = kernel_key(fn)
-    if mod is None:
-        return _lazy(fn)
-    aot_fn = getattr(mod, export_name(key), None)
-    if key in specs and aot_fn is not None:
-        w = _checked(fn, aot_fn, specs[key], ok)
-        if w is not None:
-            return w
     return _lazy(fn)
