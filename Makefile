@@ -6,48 +6,56 @@ DEV_STAMP := $(VENV)/.installed-dev
 # the project's bytecode, compiled once: an editable install leaves none, and where
 # PYTHONDONTWRITEBYTECODE is set every process would compile ~60 modules again (~0.1 s CPU)
 BYTECODE := $(BIN)/python -m compileall -q boomdyn aero viewer > /dev/null
-# Pinocchio's C++ for the compiled stage and sample loops (boomdyn/base/native.py): built
-# first, as the kernel build links it (~100 s of g++ when missing; without a compiler or Eigen's
-# headers one line says so and the Python loops are used)
-NATIVE_AUTO := $(BIN)/python -m boomdyn.base.native --auto
-SETUP := $(BYTECODE) && $(NATIVE_AUTO)
+# the requirements pyproject.toml lists under a key (build-system.requires: what setup.py compiles
+# the Pinocchio extension with; project.optional-dependencies.dev), installed as they are: the
+# editable install builds without an isolated build environment, and an extra's tools install
+# without building boomdyn (and its extension) again
+REQUIRES = $(BIN)/python -c "import functools, operator, sys, tomllib; print(' '.join(functools.reduce( \
+	operator.getitem, sys.argv[1].split('.'), tomllib.load(open('pyproject.toml', 'rb')))))"
+# `pip install -q` says nothing while g++ compiles the extension (~2 min): a line every 30 s meanwhile.
+# The heartbeat (and its sleep) is stopped however pip ends: done, failed or interrupted.
+HEARTBEAT := ( trap 'kill $$s 2> /dev/null; wait $$s; exit 0' TERM; while :; do sleep 30 & s=$$!; wait $$s; \
+	echo "make: still installing (compiling the Pinocchio extension) ..."; done ) 2> /dev/null & hb=$$!; \
+	trap 'kill $$hb 2> /dev/null' EXIT; trap 'exit 130' INT TERM HUP;
 
 .PHONY: venv test test-slow demo bench lint format clean
 
 # runtime and the viewer: what `make demo` (and a user) needs
-$(STAMP): pyproject.toml
-	@echo "make: creating $(VENV) and installing boomdyn with Pinocchio, numba and the viewer (pip; 1-3 min, ~1.5 GB)"
+$(STAMP): pyproject.toml setup.py boomdyn/base/pinshim.cpp
+	@echo "make: creating $(VENV) and installing boomdyn with Pinocchio, numba and the viewer (pip; 2-4 min, ~1.5 GB)"
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[viewer,pandas]'
+	$(BIN)/python -m pip install -q $$($(REQUIRES) build-system.requires)
+	@echo "make: installing boomdyn; it compiles its Pinocchio extension (g++, 1-3 min; without a compiler boomdyn installs without it and runs slower)"
+	@$(HEARTBEAT) $(BIN)/python -m pip install -q --no-build-isolation -e '.[viewer,pandas]'
 	touch $(STAMP)
 
 # the test tools on top (pytest, ruff, MuJoCo and PyBullet as reference engines)
 $(DEV_STAMP): $(STAMP)
 	@echo "make: installing the test tools and reference engines (pytest, ruff, MuJoCo, PyBullet, Dask; 1-2 min)"
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q $$($(REQUIRES) project.optional-dependencies.dev)
 	touch $(DEV_STAMP)
 
 venv: $(DEV_STAMP)
-	$(SETUP)
 
+# BOOMDYN_BUILDS_EXPECTED: where g++ exists the Pinocchio extension must have been built
 test: $(DEV_STAMP)
 	$(BIN)/ruff check .
-	$(SETUP)
+	$(BYTECODE)
 	BOOMDYN_TREE_CHECK=1 BOOMDYN_BUILDS_EXPECTED=$$(command -v g++ > /dev/null && echo 1) \
 		$(BIN)/python -m pytest -q
 
 test-slow: $(DEV_STAMP)
-	$(SETUP)
+	$(BYTECODE)
 	$(BIN)/python -m pytest -q -m slow
 
 demo: $(STAMP)
-	$(SETUP)
+	$(BYTECODE)
 	$(BIN)/boomdyn study --out out/
 
 bench: $(DEV_STAMP)
-	$(BIN)/python -m pip install -q -e ".[bench]"
-	$(SETUP)
+	$(BIN)/python -m pip install -q $$($(REQUIRES) project.optional-dependencies.bench)
+	$(BYTECODE)
 	for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
 lint: $(DEV_STAMP)

@@ -9,7 +9,10 @@
 // computeMinverse(q) and rnea(q, v, a, fext) on it: the overloads the Python bindings call, from
 // the same library (libpinocchio_default's explicit instantiations), so the results are the same
 // bits as pin.aba & co. Arrays are passed as addresses of float64 buffers of nq or nv entries.
-// Built by boomdyn.base.native (python -m boomdyn.base.native).
+//
+// Built by setup.py during `pip install` as the optional extension boomdyn.base._pinshim, against
+// the Pinocchio wheel of the build environment; pinocchio_version is that Pinocchio's version,
+// which boomdyn.base.native checks against the one it runs with.
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
@@ -18,6 +21,7 @@
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/config.hpp>
 #include <pinocchio/multibody.hpp>
 
 namespace bp = boost::python;
@@ -104,5 +108,12 @@ static PyObject *address(PyObject *, PyObject *capsule) {
 static PyMethodDef methods[] = {{"bind", bind, METH_VARARGS, "bind(model, data, fext) -> context"},
                                 {"address", address, METH_O, "address(context) -> int"},
                                 {nullptr, nullptr, 0, nullptr}};
-static PyModuleDef module = {PyModuleDef_HEAD_INIT, "pinshim", nullptr, -1, methods};
-PyMODINIT_FUNC PyInit_pinshim() { return PyModule_Create(&module); }
+static PyModuleDef module = {PyModuleDef_HEAD_INIT, "boomdyn.base._pinshim", nullptr, -1, methods};
+PyMODINIT_FUNC PyInit__pinshim() {
+  PyObject *m = PyModule_Create(&module);
+  if (m != nullptr && PyModule_AddStringConstant(m, "pinocchio_version", PINOCCHIO_VERSION) < 0) {
+    Py_DECREF(m);
+    return nullptr;
+  }
+  return m;
+}
