@@ -15,9 +15,12 @@ It prints the bare costs of those calls (each in a tight loop from Python, with 
 "floor" of a case (N_rhs and N_s times the calls each must make from Python, nothing else), and
 the measured case, all as ratios to a bare ``pin.aba`` (with external forces) -- the unit of the
 issue's "per case <= 5x (RHS calls x pin.aba)" bar. Each case and campaign sample is measured
-with the compiled stage and sample loops (:mod:`boomdyn.sim.compiled`, which call Pinocchio's
-C++ from compiled code and so go below that floor) and, interleaved in the same rounds, with
-boomdyn's Python loops.
+with the loops compiled (:mod:`boomdyn.sim.engine`, which call Pinocchio's C++ from compiled
+code and so go below that floor) and, interleaved in the same rounds, with the same loops run
+as Python (``SimOptions.loops = "python"``). The cases: every built-in scenario's, and the
+campaign samples of ``alas_validation`` (SAS-only receiver) and ``alas_validation_flown`` (the
+receiver flown by its station-keeping autopilot in moderate turbulence, each sample two 20 s
+arms: with and without the ALAS).
 
 Run: ``.venv/bin/python benchmarks/bench_case_cost.py`` (part of ``make bench``).
 """
@@ -32,14 +35,15 @@ import pinocchio as pin
 
 from boomdyn.analysis.trim import trim
 from boomdyn.base import native
-from boomdyn.sim import compiled
+from boomdyn.sim import engine
 from boomdyn.sim.system import System
 from boomdyn.sim.wind_turbulence import _RECORDS
+from boomdyn.study import runner
 from boomdyn.study.runner import run_case
-from boomdyn.study.scenario import load_scenario
+from boomdyn.study.scenario import builtin_names, load_scenario
 
-CASES = (("fig5b", None), ("fig4", "static"))
-COMPILED = compiled.available()
+COMPILED = native.available() and engine.jit.HAVE_NUMBA
+_SIM_OPTIONS = runner.SimOptions
 
 
 def best_us(fn, number=5000, rounds=7) -> float:
@@ -70,17 +74,18 @@ def bare_calls(s, tr) -> dict:
 
 
 def loops(on: bool) -> None:
-    """The compiled stage and sample loops (boomdyn.sim.compiled) on, or the Python loops."""
-    compiled._AVAILABLE[:] = [on and COMPILED]
+    """The loops compiled where they can be (``SimOptions.loops = "auto"``), or as Python."""
+    how = "auto" if on else "python"
+    runner.SimOptions = lambda **kw: _SIM_OPTIONS(**{**kw, "loops": how})
 
 
 def case_times(s, tr, rounds=7) -> list:
     """(name, best CPU time [s] with the compiled loops, with the Python loops, rhs calls,
     samples, static share of samples) per case, the two interleaved."""
     items = []
-    for name, only in CASES:
+    for name in builtin_names():
         sc = load_scenario(name)
-        items += [(sc, c) for c in sc.cases if only is None or c.name == only]
+        items += [(sc, c) for c in sc.cases]
     best = {}
     for _ in range(rounds):
         for on in (True, False):
@@ -97,14 +102,15 @@ def case_times(s, tr, rounds=7) -> list:
     return [(k, *v) for k, v in best.items()]
 
 
-def campaign_samples(n=4, rounds=3) -> list:
+def campaign_samples(name, n=4, rounds=3) -> list:
     """(label, best CPU time [s], rhs calls summed over the arms) of ``n`` samples of the
-    built-in ``alas_validation`` campaign (moderate turbulence, two arms), as a worker runs
-    them (``montecarlo.run_sample``: trim cache, the case, its summary row)."""
+    built-in campaign ``name`` (moderate turbulence, two arms), as a worker runs them
+    (``montecarlo.run_sample``: trim cache, the case, its summary row; the controllers
+    designed once, in the campaign's context)."""
     from boomdyn.study import montecarlo as mc
     from boomdyn.study.campaign import load_campaign
 
-    ctx = mc.make_context(load_campaign("alas_validation"))
+    ctx = mc.make_context(load_campaign(name))
     items = mc.sample_items(ctx.campaign, list(range(n)))
     mc.run_sample(ctx, *items[0])  # trim and the arms' systems cached, as in a worker
     best = {}
@@ -122,7 +128,7 @@ def campaign_samples(n=4, rounds=3) -> list:
                 b = best.setdefault(i, [np.inf, np.inf, calls])
                 b[0 if on else 1] = min(b[0 if on else 1], dt)
     loops(True)
-    return [(f"alas_validation/{i}", *v) for i, v in best.items()]
+    return [(f"{name}/{i}", *v) for i, v in best.items()]
 
 
 def main():
@@ -142,22 +148,25 @@ def main():
     )
     print(f"  (measured with the compiled loops{'' if COMPILED else ' (NOT AVAILABLE here)'}; "
           "in brackets the same case with boomdyn's Python loops, interleaved)")  # fmt: skip
+    worst = max(t / (n * aba * 1e-6) for _, t, _, n, _, _ in rows)
+    print(f"  worst case: {worst:.2f}x (bar: 5x)")
     for name, t, t_py, n, ns, st in rows:
         per_rhs = fixed + st * b["pin.computeMinverse"]
         floor = n * per_rhs + ns * (per_rhs + b["pin.rnea (fext)"])
         unit = n * aba * 1e-6
         print(
-            f"  {name:22s} {t * 1e3:6.1f} ms, {n:5d} rhs, {ns:5d} samples ({100 * st:3.0f} % "
+            f"  {name:34s} {t * 1e3:6.1f} ms, {n:5d} rhs, {ns:5d} samples ({100 * st:3.0f} % "
             f"static): {t / unit:5.2f}x measured ({t_py / unit:5.2f}x), floor "
             f"{floor * 1e-6 / unit:5.2f}x (of which samples "
             f"{ns * (per_rhs + b['pin.rnea (fext)']) * 1e-6 / unit:4.2f}x)"
         )
     print("campaign samples (moderate turbulence, both arms; the right-hand side in wind is")
     print("  dearer than in still air, see bench_rhs.py):")
-    for name, t, t_py, n in campaign_samples():
+    samples = campaign_samples("alas_validation") + campaign_samples("alas_validation_flown")
+    for name, t, t_py, n in samples:
         unit = n * aba * 1e-6
         print(
-            f"  {name:22s} {t * 1e3:6.1f} ms ({t_py * 1e3:6.1f} ms), {n:5d} rhs: "
+            f"  {name:28s} {t * 1e3:6.1f} ms ({t_py * 1e3:6.1f} ms), {n:5d} rhs: "
             f"{t / unit:5.2f}x measured ({t_py / unit:5.2f}x)"
         )
 

@@ -160,9 +160,11 @@ def test_run_writes_each_case_once(tmp_path, monkeypatch):
 
 def test_loads_pass_equals_evaluate_sample_by_sample():
     """Pinocchio's one-pass ``loads_at`` gives the loads, F12x and receiver positions of
-    ``evaluate`` + ``receiver_position`` at every sample, bit for bit (static and moving
-    samples of the fig5b case)."""
+    ``evaluate`` + ``receiver_position`` at every sample, to rounding (static and moving
+    samples of the fig5b case: the compiled pass calls Pinocchio's C++ through the extension,
+    the other its Python bindings and ``CoupledModel._loads``)."""
     from dataclasses import replace
+    from functools import partial
 
     from boomdyn.analysis.trim import trim
     from boomdyn.sim.result import _loads_each
@@ -179,10 +181,12 @@ def test_loads_pass_equals_evaluate_sample_by_sample():
     modes = [(e, 1.0 if v >= 0 else -1.0) for e, v in zip(r.eb_state, r.v[:, 2], strict=True)]
     y = np.c_[r.q, r.v]
     got, ref = [], []
-    for fn, out in ((s.plant.impl.loads_at, got), (_loads_each(s.plant.impl), ref)):
+    each = partial(_loads_each, s.plant.impl)
+    for fn, out in ((s.plant.impl.loads_at, got), (each, ref)):
         arrays = (np.zeros((len(r.t), 3)), np.zeros(len(r.t)), np.zeros((len(r.t), 3)))
         ok = fn(r.t, y, modes, r.controls, case_inputs(tr, sc.cases[2]), *arrays)
         out += [ok, *arrays]
-    for a, b in zip(got, ref, strict=True):
-        assert np.array_equal(a, b)
+    assert np.array_equal(got[0], ref[0])
+    for a, b in zip(got[1:], ref[1:], strict=True):  # N, N, m: rounding of sums of ~1e5 N
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-8 * np.max(np.abs(b)))
     assert got[0].all() and np.all(np.isfinite(got[1])) and np.ptp(got[1][:, 2]) > 100.0

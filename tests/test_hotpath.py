@@ -1,10 +1,11 @@
-"""The hot paths (issue 18) give the numbers of the general paths they stand in for, bit for bit.
+"""The hot paths give the numbers of the general paths they stand in for, to rounding.
 
-Each fast path is checked against a second derivation still in the code: the right-hand side
+Each fast path is checked against a second derivation of the same physics: the right-hand side
 against ``_load`` + ``CoupledModel._accelerations`` (the generic calls), the sample loads
 against ``evaluate`` (a DynamicsOutput per sample), the grid samples against ``Dense.__call__``
-one time at a time, the Hermite probe against its numpy expression. Equality is exact: the fast
-paths make the same floating-point operations in the same order, so any difference is a defect.
+one time at a time, the Hermite probe against its numpy expression; equal within 1e-12
+relative (:func:`_close`), which any error of physics or indexing exceeds by orders of
+magnitude.
 """
 
 from __future__ import annotations
@@ -18,6 +19,13 @@ from boomdyn.sim.hybrid import _H, _hermite_positive
 from boomdyn.sim.plant import Inputs, _assemble_dy
 from boomdyn.sim.result import Samples
 from boomdyn.sim.system import System
+
+
+def _close(a, b) -> bool:
+    """Equal to rounding: the two derivations make the same physics in other operations."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = max(1.0, float(np.max(np.abs(b)))) if b.size else 1.0
+    return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-12, atol=1e-12 * scale))
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +59,7 @@ def test_rhs_is_the_generic_path(sys_trim):
         d1, d2 = np.empty(12), np.empty(12)
         f1 = _generic_rhs(be, 0.1, y, mode, inp, d1)
         f2 = be.rhs(0.1, y, mode, inp, d2)
-        assert np.array_equal(d1, d2) and f1 == f2, mode
+        assert _close(d1, d2) and _close(f1, f2), mode
 
 
 def test_rhs_takes_any_state_and_gains(sys_trim):
@@ -65,13 +73,13 @@ def test_rhs_takes_any_state_and_gains(sys_trim):
     for yy in (list(y), np.r_[y, 7.0], np.repeat(y, 2)[::2]):  # a strided view too
         d = np.empty(12)
         be.rhs(0.0, yy, ("static", 0.0), tr.inputs, d)
-        assert np.array_equal(d, ref)
+        assert _close(d, ref)
     gains = tr.inputs.copy(augmentation=np.array([1, 2, 0, 0, 0]))
     as_float = tr.inputs.copy(augmentation=np.array([1.0, 2.0, 0.0, 0.0, 0.0]))
     d1, d2 = np.empty(12), np.empty(12)
     be.rhs(0.0, y, ("moving", 1.0), gains, d1)
     be.rhs(0.0, y, ("moving", 1.0), as_float, d2)
-    assert np.array_equal(d1, d2)
+    assert _close(d1, d2)
     with pytest.raises(ValueError):
         be.rhs(0.0, y[:6], ("static", 0.0), tr.inputs, np.empty(12))
     with pytest.raises(ValueError):
@@ -95,8 +103,8 @@ def test_sample_loads_are_evaluate(sys_trim):
         ik = tr.inputs.copy()
         ik.u[:6] = controls[k]
         out = be.evaluate(t[k], Y[k], modes[k], ik)
-        assert np.array_equal(out.nozzle_load_B, nl[k]) and out.f12x == f12x[k]
-        assert np.array_equal(be.receiver_position(Y[k, :6]), p[k])
+        assert _close(out.nozzle_load_B, nl[k]) and _close(out.f12x, f12x[k])
+        assert _close(be.receiver_position(Y[k, :6]), p[k])
 
 
 def test_grid_samples_are_the_dense_output():
@@ -120,7 +128,7 @@ def test_grid_samples_are_the_dense_output():
     for k in range(k0, k0 + 8):
         b.add(k * dt, dense(k * dt), ("static", 0.0), Inputs())
     for x, y in zip(a.arrays(), b.arrays(), strict=True):
-        assert np.array_equal(x, y)
+        assert _close(x, y)
     assert a.mode == b.mode
     sol.step()
     assert sol.dense_output() is not dense
@@ -154,7 +162,7 @@ def test_rhs_in_wind_is_the_generic_path(sys_trim):
         d1, d2 = np.empty(12), np.empty(12)
         f1 = _generic_rhs(be, t, y, mode, inp, d1)
         f2 = be.rhs(t, y, mode, inp, d2)
-        assert np.array_equal(d1, d2) and f1 == f2, mode
+        assert _close(d1, d2) and _close(f1, f2), mode
 
 
 def test_a_subclass_overriding_rhs_is_called(sys_trim):
@@ -175,7 +183,7 @@ def test_a_subclass_overriding_rhs_is_called(sys_trim):
     d1, d2 = np.empty(12), np.empty(12)
     f1 = mine.rhs(0.5, tr.y0, ("static", 0.0), tr.inputs, d1)
     f2 = s.plant.impl.rhs(0.5, tr.y0, ("static", 0.0), tr.inputs, d2)
-    assert calls == [0.5] and f1 == f2 and np.array_equal(d1, d2)
+    assert calls == [0.5] and _close(f1, f2) and _close(d1, d2)
 
 
 def test_a_run_writes_an_unchanged_file_once(tmp_path, monkeypatch):
@@ -226,7 +234,7 @@ def test_rhs_output_of_any_kind(sys_trim):
     f = be.rhs(0.0, tr.y0, ("moving", 1.0), tr.inputs, ref)
     for dy in (np.zeros(12, np.float32), [0.0] * 12, np.zeros(24)[::2]):
         assert be.rhs(0.0, tr.y0, ("moving", 1.0), tr.inputs, dy) == f
-        assert np.array_equal(np.asarray(dy, float), ref.astype(np.asarray(dy).dtype))
+        assert _close(np.asarray(dy, float), ref.astype(np.asarray(dy).dtype))
     ro = np.zeros(12)
     ro.flags.writeable = False
     with pytest.raises(ValueError):
@@ -254,7 +262,7 @@ def test_a_new_receiver_or_an_overriding_source_is_seen(sys_trim):
     be.aero.receiver = StabilityDerivativeReceiver(ra, cfg.augmentation)
     d1, d2 = np.empty(12), np.empty(12)
     assert be.rhs(0.0, y, mode, tr.inputs, d1) == _generic_rhs(be, 0.0, y, mode, tr.inputs, d2)
-    assert np.array_equal(d1, d2)
+    assert _close(d1, d2)
 
     class Pushed(AeroSource):
         def fill_fext(self, model, l, u6, inputs, t=0.0):
@@ -264,4 +272,4 @@ def test_a_new_receiver_or_an_overriding_source_is_seen(sys_trim):
     be.aero.__class__ = Pushed
     be.rhs(0.0, y, mode, tr.inputs, d1)
     out = be.evaluate(0.0, y, mode, tr.inputs)
-    assert np.array_equal(d1[6:], out.qdd)
+    assert _close(d1[6:], out.qdd)

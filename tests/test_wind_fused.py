@@ -1,5 +1,5 @@
-"""The fused compiled wind path (turbulence + wake, one kernel) gives the same bits as the general
-path (WindField.wind_T summing the sources, then the coupled wind kernel)."""
+"""The fused compiled wind path (turbulence + wake, one kernel) gives the numbers of the general
+path (WindField.wind_T summing the sources, then the coupled wind kernel), to rounding."""
 
 import numpy as np
 import pytest
@@ -8,6 +8,13 @@ from boomdyn.analysis.trim import trim
 from boomdyn.sim.environment import wind_field
 from boomdyn.sim.system import System
 from boomdyn.study.environment import Environment, environment_sources
+
+
+def _close(a, b) -> bool:
+    """Equal to rounding: the two derivations make the same physics in other operations."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = max(1.0, float(np.max(np.abs(b)))) if b.size else 1.0
+    return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-12, atol=1e-12 * scale))
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +47,9 @@ def test_fused_equals_general(setup, env):
             f12 = s.plant.rhs(t, y, ("moving", 1.0), tr.inputs.copy(wind=f), dy)
             out.append((dy.copy(), f12, s.aero._p_TR.copy()))
         (dy1, f1, p1), (dy2, f2, p2) = out
-        assert np.array_equal(dy1, dy2) and f1 == f2 and np.array_equal(p1, p2)
+        assert _close(dy1, dy2) and _close(f1, f2) and _close(p1, p2)
         # and the wind itself: the fused kernel's W equals the sources' sum at the same points
-        assert np.array_equal(s.aero._W, general.wind_T(t, s.aero._P.copy()))
+        assert _close(s.aero._W, general.wind_T(t, s.aero._P.copy()))
 
 
 def test_a_subclass_with_its_own_wind_takes_the_general_path(setup):

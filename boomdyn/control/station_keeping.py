@@ -61,5 +61,23 @@ class StationKeeping:
     def output(self, t, x, m) -> dict:
         return {c: float(v) for c, v in zip(RECEIVER_CHANNELS, x, strict=True)}
 
+    def feedback_form(self) -> tuple:
+        """This controller as data, for the compiled right-hand side (protocol
+        ``ContinuousController.feedback_form``): (K, q_ref, a_ref, bandwidth, lo, hi, rate)
+        with x' = clip(bw (clip(a_ref - K [q - q_ref, v, x - a_ref], lo, hi) - x), -rate,
+        rate), the same law as :meth:`derivatives` (the engine's ``(cmd - T) / tau`` as a
+        bandwidth 1/tau without a rate limit)."""
+        act = self.actuators
+        lim = np.asarray(act.limits, dtype=float)
+        return (
+            np.ascontiguousarray(self.K, dtype=float),
+            np.ascontiguousarray(self.q_trim, dtype=float),
+            np.ascontiguousarray(self.a_trim, dtype=float),
+            np.array([act.bandwidth] * 3 + [1.0 / act.engine_lag]),
+            np.r_[-lim, 0.0],
+            np.r_[lim, act.thrust_max],
+            np.r_[np.asarray(act.rates, dtype=float), np.inf],
+        )
+
 
 __all__ = ["StationKeeping"]

@@ -17,11 +17,11 @@ import math
 
 import numpy as np
 
-from boomdyn.base.jit import direct, njit
+from boomdyn.base.jit import njit
 from boomdyn.numerics import rk_tables as _T
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
-#: how a step's attempts ended (``Dop853._attempts``, ``fun.compiled.step``)
+#: how a step's attempts ended (:func:`_attempts_loop`)
 ACCEPTED, COLLAPSED, NON_FINITE = 0, 1, 2
 #: smallest step [s]: nothing in the coupled system is faster than microseconds, so a step that
 #: collapses below this is a failure (a singularity), reported at once instead of after ~1e5
@@ -204,12 +204,6 @@ def initial_step(fun, t0, y0, f0, t_bound, order, rtol, atol) -> float:
     return min(100 * h0, h1, span)
 
 
-def _stage_table(A, C, K, n_stages) -> list:
-    """(s, A[s], C[s] as a float, K[s]) for the stages after the first: the rows, nodes and
-    stage slots the stage loop reads, made once instead of indexed out at every stage."""
-    return [(s, A[s], float(C[s]), K[s]) for s in range(1, n_stages)]
-
-
 class Dense:
     """Interpolant over the last step: ``dense(t)`` for t_old <= t <= t."""
 
@@ -226,43 +220,183 @@ class Dense:
         _dense_grid(self.F, self.y_old, self.t_old, self.h, dt, k0, k1, out, r0)
 
 
+# ------------------------------------------------------------------ the step loops, written once
+# A step's stages, its attempts with scipy's step-size control and DOP853's interpolant stages
+# are the three loops below. They call the right-hand side as ``_right_hand_side(S, W, y, dy,
+# t)`` (dy written in place, F12x [N] returned): S the scalars of the current segment, W the
+# workspace. Run as Python (:class:`Loops`), that name is the function just below, which calls
+# ``W.rhs(S, t, y, dy)``: any right-hand side, a user's plug-in included. The simulator compiles
+# the very same functions with its own right-hand side bound to that name
+# (:mod:`boomdyn.sim.engine`, :func:`boomdyn.base.jit.instantiate`).
+
+
+def _right_hand_side(S, W, y, dy, t):
+    """The generic right-hand side of the loops: ``W.rhs(S, t, y, dy)``."""
+    return W.rhs(S, t, y, dy)
+
+
+def _stages_loop(S, W, y, f, t, h, K_st, A, B, C, n_st, ys, y_new):
+    """One Runge-Kutta step of size h from (t, y) with f = f(t, y): K_st[0] = f, the stages
+    1 ... n_st - 1 at t + C[s] h, y_new and K_st[n_st] = f(t + h, y_new) (the FSAL stage).
+    Returns F12x of the last right-hand side."""
+    for i in range(f.shape[0]):  # K_st[0] = f, element by element (no temporary)
+        K_st[0, i] = f[i]
+    for s in range(1, n_st):
+        _stage_state(y, K_st, A[s], s, h, ys)
+        _right_hand_side(S, W, ys, K_st[s], t + C[s] * h)
+    _stage_state(y, K_st, B, n_st, h, y_new)
+    return _right_hand_side(S, W, y_new, K_st[n_st], t + h)
+
+
+def _attempts_loop(
+    S, W, y, f, t, h_abs, t_bound, min_step, exponent, dop, E5, E3, E, rtol, atol, out,
+    K_st, A, B, C, n_st, ys, y_new,
+):  # fmt: skip
+    """Attempts of :func:`_stages_loop` from (t, y) with step h_abs until one is accepted, with
+    the method's error norm (``dop``: DOP853's 5th/3rd-order one, else RK45's RMS one) and
+    scipy's step-size control (Hairer, Norsett & Wanner, *Solving ODEs I*, section II.4, eq.
+    4.13: factor ``SAFETY err^(-1/(order+1))`` within [MIN_FACTOR, MAX_FACTOR], no growth right
+    after a rejection). A non-finite error shrinks the step tenfold until it is at its floor.
+    Returns ACCEPTED, COLLAPSED or NON_FINITE; out = (t_new, h, h_abs, F12x, attempts) of the
+    last attempt (h_abs: the next step's when accepted)."""
+    rejected = False
+    attempts = 0
+    t_new, h, f12, code = t, 0.0, 0.0, ACCEPTED
+    while True:
+        if h_abs < min_step:
+            code = COLLAPSED
+            break
+        t_new = min(t + h_abs, t_bound)
+        h = t_new - t
+        h_abs = abs(h)
+        f12 = _stages_loop(S, W, y, f, t, h, K_st, A, B, C, n_st, ys, y_new)
+        attempts += 1
+        if dop:
+            err = _error_norm(K_st, E5, E3, h, y, y_new, rtol, atol)
+        else:
+            err = _rms_error_norm(K_st, E, h, y, y_new, rtol, atol)
+        if not math.isfinite(err):
+            if h_abs > max(MIN_STEP, 1e-9 * abs(t)):
+                h_abs *= 0.1
+                rejected = True
+                continue
+            code = NON_FINITE
+            break
+        if err < 1.0:
+            factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err**exponent)
+            if rejected:
+                factor = min(1.0, factor)
+            h_abs = h_abs * factor
+            break
+        h_abs *= max(MIN_FACTOR, SAFETY * err**exponent)
+        rejected = True
+    out[0], out[1], out[2], out[3], out[4] = t_new, h, h_abs, f12, attempts
+    return code
+
+
+def _dense_loop(S, W, y_old, K_st, A_extra, C_extra, s0, t_old, h, ys):
+    """DOP853's interpolant stages s0, s0 + 1, ... at t_old + C_extra[k] h; returns F12x of the
+    last."""
+    f12 = 0.0
+    for k in range(A_extra.shape[0]):
+        _stage_state(y_old, K_st, A_extra[k], s0 + k, h, ys)
+        f12 = _right_hand_side(S, W, ys, K_st[s0 + k], t_old + C_extra[k] * h)
+    return f12
+
+
+class Loops:
+    """How a solver's loops run: as Python around ``rhs(S, t, y, dy) -> F12x`` (this class, for
+    any right-hand side), or compiled with the simulator's right-hand side
+    (:class:`boomdyn.sim.engine.RunLoops`, the same functions). ``rhs`` writes the derivative
+    into ``dy`` in place."""
+
+    compiled = False
+    stages_loop, attempts_loop, dense_loop = (
+        staticmethod(_stages_loop), staticmethod(_attempts_loop), staticmethod(_dense_loop)
+    )  # fmt: skip
+
+    def __init__(self, rhs):
+        self.rhs = rhs
+        self._out = np.empty(5)
+
+    def frame(self, solver):
+        """(S, W): the loops' scalars and workspace for the solver's current segment."""
+        return (), self
+
+    def stages_done(self, solver, t, y, dy, f12x, calls) -> None:
+        """After a loop: its last right-hand side was at (t, y) -> (dy, F12x); ``calls``
+        right-hand sides were evaluated (a compiled loop reports them here)."""
+
+    def attempts(self, solver, t, y, h_abs, min_step):
+        """Attempts from (t, y) until one is accepted: (ACCEPTED, t_new, h, the next h_abs,
+        y_new, f_new) or (COLLAPSED or NON_FINITE, None, None, the last h_abs, None, None)."""
+        S, W = self.frame(solver)
+        n, K, out = solver.n_stages, solver.K, self._out
+        y_new = np.empty_like(y)
+        code = self.attempts_loop(
+            S, W, y, solver.f, t, h_abs, solver.t_bound, min_step, -1 / (solver._order + 1),
+            solver.dop, solver.E5, solver.E3, solver.E, solver.rtol, solver.atol, out, K,
+            solver.A, solver.B, solver.C, n, solver._ys, y_new,
+        )  # fmt: skip
+        t_new, h, h_abs, f12x, attempts = out.tolist()
+        if attempts:
+            self.stages_done(solver, t + h, y_new, K[n], f12x, n * int(attempts))
+        if code != ACCEPTED:
+            return code, None, None, h_abs, None, None
+        return code, t_new, h, h_abs, y_new, K[n].copy()
+
+    def dense(self, solver) -> None:
+        """DOP853's interpolant stages of the last step into ``solver.K_ext``."""
+        S, W = self.frame(solver)
+        K, h, s0 = solver.K_ext, float(solver.h_previous), solver.n_stages + 1
+        t_old, C = float(solver.t_old), solver.C_EXTRA
+        f12x = self.dense_loop(S, W, solver.y_old, K, solver.A_EXTRA, C, s0, t_old, h, solver._ys)
+        n_extra = K.shape[0] - s0
+        self.stages_done(solver, t_old + C[n_extra - 1] * h, solver._ys, K[-1], f12x, n_extra)
+
+
+def _fun_rhs(fun):
+    """``rhs(S, t, y, dy)`` of a plain ``fun(t, y) -> dy`` (F12x: 0)."""
+
+    def rhs(S, t, y, dy):
+        dy[:] = fun(t, y)
+        return 0.0
+
+    return rhs
+
+
+_NO_E = np.zeros(0)  # the error-norm table a method does not use
+
+
 class Dop853:
     """Forward-in-time DOP853 with the attributes the simulator uses: ``t, y, t_old, status,
     h_abs, step(), dense_output(), restart()``.
 
-    ``fun`` may carry compiled stage loops as ``fun.compiled``, an object with
-    ``stages(solver, t, y, h)`` (``_rk_step``'s result, or None), ``dense(solver)`` (fills
-    the interpolant's extra stages into ``K_ext``, or returns False) and, optionally,
-    ``step(solver, t, y, h_abs, min_step)`` (:meth:`_attempts`'s result, or None); where they
-    decline, the Python loops here run (:mod:`boomdyn.sim.compiled` offers them for still air,
-    fused wind sources and held or slewing commands, for DOP853 and RK45).
+    ``loops``: how its step loops run (:class:`Loops`); by default as Python around ``fun``.
+    ``fun(t, y) -> dy`` is also what the first step's size and a restart without ``f0`` use.
     """
 
-    def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
+    dop = True
+
+    def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None, loops=None):
         self.fun = fun
+        self.loops = loops if loops is not None else Loops(_fun_rhs(fun))
         self.rtol, self.atol = float(rtol), float(atol)
         self.n_stages = _T.DOP853_N_STAGES
         self.A = np.ascontiguousarray(_T.DOP853_A[: self.n_stages, : self.n_stages])
         self.B = np.ascontiguousarray(_T.DOP853_B)
         self.C = np.ascontiguousarray(_T.DOP853_C[: self.n_stages])
         self.E3, self.E5 = np.ascontiguousarray(_T.DOP853_E3), np.ascontiguousarray(_T.DOP853_E5)
+        self.E = _NO_E
         self.D = np.ascontiguousarray(_T.DOP853_D)
         self.A_EXTRA = np.ascontiguousarray(_T.DOP853_A[self.n_stages + 1 :])
         self.C_EXTRA = np.ascontiguousarray(_T.DOP853_C[self.n_stages + 1 :])
         n = len(y0)
         self.K_ext = np.empty((_T.DOP853_N_STAGES_EXTENDED, n))
         self.K = self.K_ext[: self.n_stages + 1]
-        self._stages = _stage_table(self.A, self.C, self.K, self.n_stages)
         self._ys = np.empty(n)
-        # the stage kernel without the AOT build's per-call check (boomdyn.base.jit.direct):
-        # the solver passes it only its own float64 buffers and a float step
-        self._stage_state = direct(_stage_state)
         self._order = _T.DOP853_ERROR_ORDER
-        self._compiled = getattr(fun, "compiled", None)
         self.restart(t0, y0, t_bound, first_step, f0)
-
-    def _error(self, h, y, y_new):
-        return _error_norm(self.K, self.E5, self.E3, h, y, y_new, self.rtol, self.atol)
 
     def restart(self, t0, y0, t_bound, first_step=None, f0=None):
         """Start a new segment at (t0, y0) (``f0`` = fun(t0, y0) when already known)."""
@@ -280,36 +414,15 @@ class Dop853:
         self._dense = None
         self.status = "finished" if self.t >= t_bound else "running"
 
-    def _rk_step(self, t, y, h):
-        if self._compiled is not None:
-            done = self._compiled.stages(self, t, y, h)
-            if done is not None:
-                return done
-        K, ys, fun = self.K, self._ys, self.fun
-        stage_state = self._stage_state
-        K[0] = self.f
-        for s, a_s, c_s, K_s in self._stages:
-            stage_state(y, K, a_s, s, h, ys)  # float64 arrays of the solver's own
-            K_s[:] = fun(t + c_s * h, ys)
-        y_new = np.empty_like(y)
-        stage_state(y, K, self.B, self.n_stages, h, y_new)
-        K[-1] = fun(t + h, y_new)
-        return y_new, K[-1].copy()
-
     def step(self):
-        """One accepted step (scipy's step-size control); returns None or a failure message.
-
-        The attempts run in ``fun.compiled.step`` where it takes them (the same operations,
-        compiled around the stages), else in :meth:`_attempts`."""
+        """One accepted step (scipy's step-size control); returns None or a failure message."""
         if self.t >= self.t_bound:
             self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
             return None
         t, y = self.t, self.y
         min_step = max(10 * abs(math.nextafter(t, math.inf) - t), MIN_STEP)
         h_abs = max(self.h_abs, min_step)
-        attempts = getattr(self._compiled, "step", None)
-        got = None if attempts is None else attempts(self, t, y, h_abs, min_step)
-        code, t_new, h, h_abs, y_new, f_new = got or self._attempts(t, y, h_abs, min_step)
+        code, t_new, h, h_abs, y_new, f_new = self.loops.attempts(self, t, y, h_abs, min_step)
         if code != ACCEPTED:
             self.status = "failed"
             return self.failure_message(code, t, h_abs)
@@ -336,45 +449,13 @@ class Dop853:
             f"of the last accepted state)"
         )
 
-    def _attempts(self, t, y, h_abs, min_step):
-        """Attempts from (t, y) with step h_abs until one is accepted: (ACCEPTED, t_new, h, the
-        next step's h_abs, y_new, f_new), or (COLLAPSED or NON_FINITE, ...) with h_abs the last
-        attempt's."""
-        rejected = False
-        exponent = -1 / (self._order + 1)
-        while True:
-            if h_abs < min_step:
-                return COLLAPSED, None, None, h_abs, None, None
-            t_new = min(t + h_abs, self.t_bound)
-            h = t_new - t
-            h_abs = abs(h)
-            y_new, f_new = self._rk_step(t, y, h)
-            err = self._error(h, y, y_new)
-            if not math.isfinite(err):
-                # a stage produced NaN/inf: shrink the step to localize where, then fail there
-                if h_abs > max(MIN_STEP, 1e-9 * abs(t)):
-                    h_abs *= 0.1
-                    rejected = True
-                    continue
-                return NON_FINITE, None, None, h_abs, None, None
-            if err < 1:
-                factor = MAX_FACTOR if err == 0 else min(MAX_FACTOR, SAFETY * err**exponent)
-                if rejected:
-                    factor = min(1.0, factor)
-                return ACCEPTED, t_new, h, h_abs * factor, y_new, f_new
-            h_abs *= max(MIN_FACTOR, SAFETY * err**exponent)
-            rejected = True
-
     def dense_output(self) -> Dense:
         """The interpolant over the last step, made once per step (its three extra stages are
         right-hand sides: the guards, the event search and the output samples share it)."""
         if self._dense is not None:
             return self._dense
         K, h = self.K_ext, self.h_previous
-        if self._compiled is None or not self._compiled.dense(self):
-            for k, s in enumerate(range(self.n_stages + 1, K.shape[0])):
-                _stage_state(self.y_old, K, self.A_EXTRA[k], s, h, self._ys)
-                K[s] = self.fun(self.t_old + self.C_EXTRA[k] * h, self._ys)
+        self.loops.dense(self)
         F = np.empty((_T.DOP853_INTERPOLATOR_POWER, len(self.y)))
         _dense_head(self.y, self.y_old, self.f, K[0], h, F)
         F[3:] = h * (self.D @ K)
@@ -412,27 +493,25 @@ class _RkDense:
 class Rk45(Dop853):
     """Dormand-Prince 5(4) (tables :data:`boomdyn.numerics.rk_tables.RK45_A` ...)."""
 
-    def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None):
+    dop = False
+
+    def __init__(self, fun, t0, y0, t_bound, rtol, atol, first_step=None, f0=None, loops=None):
         self.fun = fun
+        self.loops = loops if loops is not None else Loops(_fun_rhs(fun))
         self.rtol, self.atol = float(rtol), float(atol)
         self.n_stages = _T.RK45_N_STAGES
         self.A = np.ascontiguousarray(_T.RK45_A)
         self.B = np.ascontiguousarray(_T.RK45_B)
         self.C = np.ascontiguousarray(_T.RK45_C)
         self.E = np.ascontiguousarray(_T.RK45_E)
+        self.E3 = self.E5 = _NO_E
         self.P = np.ascontiguousarray(_T.RK45_P)
         n = len(y0)
         self.K = np.empty((self.n_stages + 1, n))
-        self._stages = _stage_table(self.A, self.C, self.K, self.n_stages)
         self._ys = np.empty(n)
-        self._stage_state = direct(_stage_state)
         self._order = _T.RK45_ERROR_ORDER
-        self._compiled = getattr(fun, "compiled", None)  # its stages only: the interpolant is
-        # made from the stages (dense_output below), no extra right-hand side
         self.restart(t0, y0, t_bound, first_step, f0)
 
-    def _error(self, h, y, y_new):
-        return _rms_error_norm(self.K, self.E, h, y, y_new, self.rtol, self.atol)
-
     def dense_output(self):
+        """The interpolant from the step's stages (no extra right-hand side)."""
         return _RkDense(self.t_old, self.t, self.y_old.copy(), self.K.T @ self.P)

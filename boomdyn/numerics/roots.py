@@ -62,28 +62,79 @@ def brent(
     bracket end or any value of f is not finite; RuntimeError after ``maxiter`` evaluations.
     """
     a, b = _finite(a, "the bracket end a", a), _finite(b, "the bracket end b", b)
-    fa, fb = _finite(f(a, *args), "f(a)", a), _finite(f(b, *args), "f(b)", b)
+    out = np.empty(5)
+    status = _brent_loop((), (f, args), a, b, xtol, rtol, maxiter, out)
+    return brent_outcome(status, out, maxiter)
+
+
+def _g(S, W, x):
+    """The function :func:`_brent_loop` finds a root of, run as Python: ``f(x, *args)`` with
+    W = (f, args)."""
+    f, args = W
+    return float(f(x, *args))
+
+
+def _brent_loop(S, W, a, b, xtol, rtol, maxiter, out):
+    """Brent's procedure ``zero`` on ``_g(S, W, x)`` over [a, b], written once: run as Python
+    by :func:`brent`, compiled by the simulator with the switching function along a step's
+    interpolant bound to ``_g`` (:mod:`boomdyn.sim.engine`). Returns a status for
+    :func:`brent_outcome`: 0 root ``out[0]``; 1 a non-finite value ``out[2]`` at ``out[1]``
+    (``out[3]``: 0 f(a), 1 f(b), 2 f(x)); 2 f(a) ``out[1]`` and f(b) ``out[2]`` of one sign;
+    3 no convergence, last iterate ``out[1]``. ``out[4]``: evaluations of ``_g``."""
+    fa = _g(S, W, a)
+    out[4] = 1
+    if not math.isfinite(fa):
+        out[1], out[2], out[3] = a, fa, 0.0
+        return 1
+    fb = _g(S, W, b)
+    out[4] = 2
+    if not math.isfinite(fb):
+        out[1], out[2], out[3] = b, fb, 1.0
+        return 1
     if fa == 0.0:
-        return a
+        out[0] = a
+        return 0
     if fb == 0.0:
-        return b
+        out[0] = b
+        return 0
     if (fa > 0.0) == (fb > 0.0):
-        raise ValueError(f"f(a) = {fa:g} and f(b) = {fb:g} must have opposite signs")
+        out[1], out[2] = fa, fb
+        return 2
     c, fc = a, fa  # c: the previous iterate or the other end of the bracket
     d = e = b - a
     for _ in range(maxiter):
         done, a, b, c, fa, fb, fc, d, e = brent_next(a, b, c, fa, fb, fc, d, e, xtol, rtol)
         if done:
-            return b
-        fb = _finite(f(b, *args), "f(x)", b)
-    raise RuntimeError(f"brent: no convergence in {maxiter} evaluations (last iterate {b!r})")
+            out[0] = b
+            return 0
+        fb = _g(S, W, b)
+        out[4] += 1
+        if not math.isfinite(fb):
+            out[1], out[2], out[3] = b, fb, 2.0
+            return 1
+    out[1] = b
+    return 3
 
 
+def brent_outcome(status, out, maxiter) -> float:
+    """The root of a :func:`_brent_loop` run, or its failure raised (see :func:`brent`)."""
+    if status == 0:
+        return float(out[0])
+    x, v = float(out[1]), float(out[2])
+    if status == 1:
+        what = ("f(a)", "f(b)", "f(x)")[int(out[3])]
+        raise NonFiniteError(f"brent: {what} = {v!r} at x = {x!r} is not finite")
+    if status == 2:
+        raise ValueError(f"f(a) = {x:g} and f(b) = {v:g} must have opposite signs")
+    raise RuntimeError(f"brent: no convergence in {maxiter} evaluations (last iterate {x!r})")
+
+
+@njit
 def brent_next(a, b, c, fa, fb, fc, d, e, xtol, rtol):
     """One iteration of :func:`brent` on the bracket state (b the best estimate, f(b) = fb):
     (done, a, b, c, fa, fb, fc, d, e), b the root if done, else the next point to evaluate (its
-    value replaces fb). Plain scalar Python, also compiled into the simulator's root search on
-    the switching function (:data:`brent_next_kernel`, :mod:`boomdyn.sim.compiled`)."""
+    value replaces fb). Compiled (:func:`boomdyn.base.jit.njit`); plain Python where numba is
+    absent."""
     if (fb > 0.0) == (fc > 0.0):  # keep the root between b and c
         c, fc = a, fa
         d = e = b - a
@@ -115,10 +166,6 @@ def brent_next(a, b, c, fa, fb, fc, d, e, xtol, rtol):
     a, fa = b, fb
     b += d if abs(d) > tol else math.copysign(tol, m)
     return False, a, b, c, fa, fb, fc, d, e
-
-
-#: :func:`brent_next` compiled (for the compiled loops; :func:`brent` calls the plain function)
-brent_next_kernel = njit(brent_next)
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,36 @@ ENVELOPE_NAMES = (
 U6_AT_REST = 1e-12
 
 
+@njit
+def _guard(gth, y, j):
+    """Guard j at state y, positive inside (the one definition, for the step loops and
+    :class:`Guards`): the singularity guards (0-2: |theta_t| below 89 deg, theta within (1,
+    179) deg), then the envelope's (3-7: l, theta within their limits, |phi| below its
+    maximum); ``gth`` their limits in that order."""
+    if j == 0:
+        return gth[0] - abs(y[I_THETA_T])
+    if j == 1:
+        return y[I_THETA] - gth[1]
+    if j == 2:
+        return gth[2] - y[I_THETA]
+    if j == 3:
+        return y[I_L] - gth[3]
+    if j == 4:
+        return gth[4] - y[I_L]
+    if j == 5:
+        return y[I_THETA] - gth[5]
+    if j == 6:
+        return gth[6] - y[I_THETA]
+    return gth[7] - abs(y[I_PHI])
+
+
+@njit
+def _guards_into(gth, y, out):
+    """The first len(out) guards at y into out (:func:`_guard`)."""
+    for j in range(out.shape[0]):
+        out[j] = _guard(gth, y, j)
+
+
 class Guards:
     """Singularity guards (always; a hit is a failure), then the disconnect envelope (if any)."""
 
@@ -51,23 +81,18 @@ class Guards:
         self.envelope = envelope
         self.names = GUARD_NAMES + (ENVELOPE_NAMES if envelope is not None else ())
 
+        limits = [GUARD_THETA_T, GUARD_THETA, math.pi - GUARD_THETA]
+        if envelope is not None:
+            e = envelope
+            limits += [e.l_min, e.l_max, e.theta_min, e.theta_max, e.phi_max]
+        self.limits = np.array(limits + [0.0] * (8 - len(limits)))
+        self._out = np.empty(len(self.names))
+
     def __call__(self, y) -> tuple:
-        q = y[:6]
-        g = (
-            GUARD_THETA_T - abs(q[I_THETA_T]),
-            q[I_THETA] - GUARD_THETA,
-            (math.pi - GUARD_THETA) - q[I_THETA],
-        )
-        env = self.envelope
-        if env is None:
-            return g
-        return g + (
-            q[I_L] - env.l_min,
-            env.l_max - q[I_L],
-            q[I_THETA] - env.theta_min,
-            env.theta_max - q[I_THETA],
-            env.phi_max - abs(q[I_PHI]),
-        )
+        """The guard values at y (:func:`_guard`), singularity guards first."""
+        out = self._out
+        _guards_into(self.limits, np.ascontiguousarray(y, dtype=float), out)
+        return tuple(out.tolist())
 
     @staticmethod
     def is_singularity(i: int) -> bool:

@@ -17,54 +17,18 @@ from collections.abc import Mapping
 import numpy as np
 import pinocchio as pin
 
-from boomdyn.base.jit import borrowing, direct, float_array, njit
+from boomdyn.base.jit import direct, float_array
 from boomdyn.dynamics.coupled import (
     EB_STATES,
     BodyKinematics,
     CoupledModel,
     DynamicsOutput,
-    _static_combine,
 )
 from boomdyn.dynamics.kinematics import I_L, receiver_pose_T
+from boomdyn.sim import engine
+from boomdyn.sim.engine import _assemble_dy, _assemble_static, _split
 from boomdyn.sim.protocols import CHANNELS
-
-
-@njit
-def _split(y, ip, qp, vp, il, static):
-    """Pinocchio-order q and v from the public state y = [q, v]; v_l = 0 when static."""
-    for i in range(6):
-        qp[i] = y[ip[i]]
-        vp[i] = y[6 + ip[i]]
-    if static:
-        vp[il] = 0.0
-
-
-@njit
-@borrowing
-def _assemble_static(y, a, Minv, perm, il, dy):
-    """l locked: ``coupled._static_combine`` on a (the holding force tau_l [N] so that a_l = 0,
-    from the upper triangle of Minv), then :func:`_assemble_dy` (static), in one call. Returns
-    tau_l."""
-    tau_l = _static_combine(a, Minv, il)
-    _assemble_dy(y, a, perm, True, dy)
-    return tau_l
-
-
-@njit
-def _sample_out(R_TB, R_TR, F23_R, f12_B, p_TN_T, p_NR_R, k, nl, f12x, p):
-    """Row k of the sample loads after an RNEA: nozzle load ``-R_TB^T R_TR F23_R`` in S_B (as
-    ``coupled._loads_kernel``), F12x, and the receiver centre of mass ``p_TN_T + R_TR p_NR_R``."""
-    for i in range(3):
-        acc = 0.0
-        for j in range(3):
-            Rk = R_TB[0, i] * R_TR[0, j] + R_TB[1, i] * R_TR[1, j] + R_TB[2, i] * R_TR[2, j]
-            acc += Rk * F23_R[j]
-        nl[k, i] = -acc
-    f12x[k] = f12_B[0]
-    x, y, z = p_NR_R[0], p_NR_R[1], p_NR_R[2]
-    for i in range(3):
-        p[k, i] = p_TN_T[i] + (R_TR[i, 0] * x + R_TR[i, 1] * y + R_TR[i, 2] * z)
-
+from boomdyn.sim.result import _loads_each
 
 _NDARRAY, _F8 = np.ndarray, np.dtype(float)
 
@@ -217,17 +181,6 @@ def _make_rhs(be: PinocchioBackend):
         return -tau_l
 
     return rhs
-
-
-@njit
-def _assemble_dy(y, a, perm, static, dy):
-    """dy = [v, qdd] in public order from Pinocchio-order accelerations a."""
-    for i in range(6):
-        dy[i] = y[6 + i]
-        dy[6 + i] = a[perm[i]]
-    if static:
-        dy[2] = 0.0
-        dy[8] = 0.0
 
 
 _RECEIVER_KEYS = ("elevator", "aileron", "rudder", "thrust")
@@ -422,37 +375,20 @@ class PinocchioBackend:
         """Fill nozzle loads ``nl`` (n, 3), F12x ``f12x`` (n,) and receiver positions ``p`` (n, 3)
         at the output samples (times t, states Y, modes, the six channels ``controls`` (n, 6)):
         per sample the accelerations of :meth:`rhs`, the RNEA joint wrenches and the loads of
-        :meth:`evaluate` and :meth:`receiver_position`, the same numbers, written into the rows
-        by one compiled call. Counts no plant calls (the caller restores the count). Returns a
-        bool (n,) array, False where the dynamics raised (those rows are left for the caller)."""
-        m, h = self.model, self._hot
+        :meth:`evaluate` and :meth:`receiver_position`: in one compiled call where the fast
+        right-hand side stands in (:func:`boomdyn.sim.engine.sample_loads`), else sample by
+        sample. Counts no plant calls (the caller restores the count). Returns a bool (n,)
+        array, False where the dynamics raised (those rows are left for the caller)."""
         n = len(t)
         for a, shape in ((nl, (n, 3)), (f12x, (n,)), (p, (n, 3))):
             if type(a) is not _NDARRAY or a.dtype is not _F8 or a.shape != shape:
                 raise ValueError(f"loads_at: outputs must be float64 arrays {shape}")
             if not (a.flags.c_contiguous and a.flags.writeable):
                 raise ValueError("loads_at: outputs must be writeable C-contiguous arrays")
-        from boomdyn.sim.compiled import sample_loads
-
-        ok = sample_loads(self, t, Y, modes, controls, inputs, nl, f12x, p)  # in one call
+        ok = engine.sample_loads(self, t, Y, modes, controls, inputs, nl, f12x, p)  # in one call
         if ok is not None:
             return ok
-        # the backend's own dynamics (not an overriding rhs: the loads need its accelerations)
-        u, rhs, rnea, dy = inputs.u, self._rhs, pin.rnea, np.empty(12)
-        M, D, qp, vp, a, fext = h.M, h.D, h.qp, h.vp, h.ddq, h.fext
-        out = direct(_sample_out)
-        views = (m.v_R_eb, m.v_R_r, m.v_f_r, m.v_f_eb, m.v_p_r, m.geometry.p_NR_R)
-        ok = np.ones(len(t), dtype=bool)
-        for k in range(len(t)):
-            u[:6] = controls[k]
-            try:
-                rhs(t[k], Y[k, :12], modes[k], inputs, dy)
-                rnea(M, D, qp, vp, a, fext)
-            except Exception:  # a failed state: the caller keeps NaN loads
-                ok[k] = False
-                continue
-            out(*views, k, nl, f12x, p)
-        return ok
+        return _loads_each(self, t, Y, modes, controls, inputs, nl, f12x, p)
 
 
 _BACKEND_RHS = PinocchioBackend.rhs

@@ -43,6 +43,8 @@ class SimResult:
     status : "completed", "disconnect" or "failed"
     message : why the run ended
     nfev : number of plant evaluations
+    loops : how the run's loops ran: "compiled", or "python: <why>" (a continuous controller,
+        a user's plug-in, no numba or no Pinocchio extension; :mod:`boomdyn.sim.engine`)
     controls : (n, 6) every channel's value (``CHANNELS`` order) [rad, N]
     controller_states : name -> (n, k) states of each continuous controller that has some
     """
@@ -64,6 +66,7 @@ class SimResult:
     extra: dict = field(default_factory=dict)
     controls: np.ndarray | None = None
     controller_states: dict = field(default_factory=dict)
+    loops: str = ""
 
     def state(self, name: str) -> np.ndarray:
         """Time history of coordinate ``name`` (e.g. "theta") [rad or m]."""
@@ -237,7 +240,7 @@ class Samples:
         return self.t, self.y, self.controls
 
 
-def assemble(plant, samples, inputs, events, status, message, nfev, states=()):
+def assemble(plant, samples, inputs, events, status, message, nfev, states=(), loops=""):
     """The SimResult of a run: loads and receiver positions evaluated at the samples.
 
     ``inputs``: the run's held Inputs (augmentation and wind); ``states``: (name, size) of the
@@ -268,25 +271,23 @@ def assemble(plant, samples, inputs, events, status, message, nfev, states=()):
         nfev=nfev,
         controls=controls,
         controller_states=per,
+        loops=loops,
     )
 
 
-def _loads_each(impl):
-    """A backend's ``loads_at`` through its ``evaluate`` and ``receiver_position``."""
-
-    def loads_at(t, Y, modes, controls, inputs, nl, f12x, p):
-        ok = np.ones(len(t), dtype=bool)
-        for k in range(len(t)):
-            inputs.u[:6] = controls[k]
-            try:
-                out = impl.evaluate(t[k], Y[k, :12], modes[k], inputs)
-                nl[k], f12x[k] = out.nozzle_load_B, out.f12x
-                p[k] = impl.receiver_position(Y[k, :6])
-            except Exception:  # a failed state: the caller keeps NaN loads
-                ok[k] = False
-        return ok
-
-    return loads_at
+def _loads_each(impl, t, Y, modes, controls, inputs, nl, f12x, p) -> np.ndarray:
+    """A backend's loads at the samples through its ``evaluate`` and ``receiver_position``
+    (True where it evaluated, False where the dynamics raised: those rows are left)."""
+    ok = np.ones(len(t), dtype=bool)
+    for k in range(len(t)):
+        inputs.u[:6] = controls[k]
+        try:
+            out = impl.evaluate(t[k], Y[k, :12], modes[k], inputs)
+            nl[k], f12x[k] = out.nozzle_load_B, out.f12x
+            p[k] = impl.receiver_position(Y[k, :6])
+        except Exception:  # a failed state: the caller keeps NaN loads
+            ok[k] = False
+    return ok
 
 
 def _loads_at_samples(plant, t, Y, modes, controls, inputs):
@@ -296,8 +297,11 @@ def _loads_at_samples(plant, t, Y, modes, controls, inputs):
     n = len(t)
     nl, f12x, p = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
     calls = plant.calls
-    loads_at = getattr(plant.impl, "loads_at", None) or _loads_each(plant.impl)
-    ok = loads_at(t, Y, modes, controls, inputs.copy(), nl, f12x, p)
+    loads_at = getattr(plant.impl, "loads_at", None)
+    if loads_at is not None:
+        ok = loads_at(t, Y, modes, controls, inputs.copy(), nl, f12x, p)
+    else:
+        ok = _loads_each(plant.impl, t, Y, modes, controls, inputs.copy(), nl, f12x, p)
     g = plant.model.geometry
     for k in np.flatnonzero(~ok):
         nl[k], f12x[k] = np.nan, np.nan

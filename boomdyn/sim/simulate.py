@@ -41,6 +41,7 @@ from boomdyn.numerics.integrators import Dop853, Rk45, all_finite
 from boomdyn.numerics.roots import EPS, brent
 from boomdyn.sim.augmentation import default_controllers
 from boomdyn.sim.controllers import UNLIMITED, ControlSystem, Measurer, channel_limits
+from boomdyn.sim.engine import first_compiled_run
 from boomdyn.sim.environment import ReceiverStations, wind_field
 from boomdyn.sim.hybrid import (
     EB_MODES,
@@ -128,6 +129,9 @@ class SimOptions:
         ALAS takes: some 200 steps per simulated second, measured on the built-in scenarios)
     min_step_rel : a step proposed below ``min_step_rel * max(1 s, horizon)`` inside a segment
         stops the run as failed (stiffness guard) [-]
+    loops : "auto" (default: the loops compiled with the fast right-hand side where it stands
+        in for the plant's, else run as Python) or "python" (always as Python: the same code,
+        slower; :mod:`boomdyn.sim.engine`)
     """
 
     rtol: float = 1e-9
@@ -138,8 +142,11 @@ class SimOptions:
     max_events: int = 200_000
     max_steps: int = 2_000_000
     min_step_rel: float = 1e-10
+    loops: str = "auto"
 
     def __post_init__(self):
+        if self.loops not in ("auto", "python"):
+            raise ValueError(f"loops must be auto or python, got {self.loops!r}")
         if self.method not in ("auto", "DOP853", "RK45"):
             raise ValueError(f"method must be auto, DOP853 or RK45, got {self.method!r}")
         if self.eb_mode not in EB_MODES:
@@ -303,9 +310,10 @@ def simulate(
     run.progress = progress
     try:
         run.start()
-        while run.status == "completed" and run.t < t_final:
-            run.sample_controllers()
-            run.integrate_segment()
+        with first_compiled_run(run.loops):
+            while run.status == "completed" and run.t < t_final:
+                run.sample_controllers()
+                run.integrate_segment()
     except _Failure as exc:
         run.fail(str(exc))
     except PluginError as exc:  # a controller or a wind source: the message names it
@@ -414,70 +422,58 @@ class _Run:
         return c.with_continuous(t, y, self.mode) if c.generic else c.inputs_at(t)
 
     def rhs_f12x(self, t, y) -> float:
-        """F12x [N] at (t, y) from a fresh right-hand side (counted as a plant call): compiled
-        where the run's stages are (the same numbers), else the plant's."""
-        if self.compiled is not None:
-            f12x = self.compiled.f12x(self.solver, t, y)
-            if f12x is not None:
-                return f12x
-        return self.plant.rhs(t, y[:12], self.mode, self.inputs(t, y), np.empty(12))
+        """F12x [N] at (t, y) from a fresh right-hand side (counted as a plant call)."""
+        return self.loops.f12x(self.solver, t, y)
 
     def g_sw_at(self, t, y):
         return self.g_switch(self.mode, y, self.rhs_f12x(t, y))
 
     def g_sw_on(self, dense, ts) -> list:
-        """``g_sw_at(t, dense(t))`` for each t of ts, in order: in one compiled call where the
-        run's stages are (the same numbers and right-hand side count), else one by one."""
-        if self.compiled is not None:
-            got = self.compiled.f12x_on(self.solver, dense, ts)
-            if got is not None:
-                Y, f12x = got
-                return [self.g_switch(self.mode, Y[k], f) for k, f in enumerate(f12x)]
-        return [self.g_sw_at(t, dense(t)) for t in ts]
+        """``g_sw_at(t, dense(t))`` for each t of ts, in order, in one call of the loops."""
+        Y, f12x = self.loops.f12x_on(self.solver, dense, ts)
+        return [self.g_switch(self.mode, Y[k], f) for k, f in enumerate(f12x)]
 
-    def _make_fun(self, n):
-        """The integrator's right-hand side: returns one reused array (the solvers copy what they
-        keep), and caches (t, y, f12x, dy) of the last call."""
+    def _make_loops(self, n):
+        """The run's loops (:class:`boomdyn.sim.engine.RunLoops`: compiled where the fast
+        right-hand side stands in for the plant's, else as Python around the run's right-hand
+        side below) and ``fun(t, y)`` (the first step's size, a segment's first f). Both keep
+        (t, y, f12x, dy) of the last right-hand side in the run's cache."""
+        from boomdyn.sim.engine import RunLoops
+
         plant, controls, cache = self.plant, self.controls, self.cache
-        dy_buf, y_buf = np.empty(n), np.empty(n)
+        dy_buf, y_buf, out = np.empty(n), np.empty(n), np.empty(n)
         cache["y"], cache["dy"] = y_buf, dy_buf
-        inputs_at = controls.inputs_at
+        inputs_at, generic = controls.inputs_at, bool(controls.generic)
 
-        def fun(tt, yy):
+        def rhs(S, tt, yy, dy):
             # no finiteness check here (5 us a call): a non-finite stage makes the step's error
             # norm non-finite, and the step fails with that message
-            cache["f12x"] = plant.rhs(tt, yy, self.mode, inputs_at(tt), dy_buf)
-            cache["t"] = tt
+            if generic:  # the continuous controllers' states after the plant's 12
+                inp = controls.with_continuous(tt, yy, self.mode)
+                f = plant.rhs(tt, yy[:12], self.mode, inp, dy[:12])
+                controls.derivatives(tt, yy, self.mode, dy)
+            else:
+                f = plant.rhs(tt, yy, self.mode, inputs_at(tt), dy)
+            cache["f12x"], cache["t"] = f, tt
             y_buf[:] = yy
-            return dy_buf
+            dy_buf[:] = dy
+            return f
 
-        def fun_states(tt, yy):  # with continuous controllers' states after the plant's 12
-            inp = controls.with_continuous(tt, yy, self.mode)
-            cache["f12x"] = plant.rhs(tt, yy[:12], self.mode, inp, dy_buf[:12])
-            controls.derivatives(tt, yy, self.mode, dy_buf)
-            cache["t"] = tt
-            y_buf[:] = yy
-            return dy_buf
+        def fun(tt, yy):
+            rhs(None, tt, yy, out)
+            return out
 
-        held = controls.held
-
-        def fun_fixed(tt, yy):  # no held command, no continuous output: the inputs are fixed
-            cache["f12x"] = plant.rhs(tt, yy, self.mode, held, dy_buf)
-            cache["t"] = tt
-            y_buf[:] = yy
-            return dy_buf
-
-        if not controls.generic:  # compiled stage loops, where they apply
-            from boomdyn.sim.compiled import compiled_stages
-
-            holds = controls.holds
-            f = fun if holds else fun_fixed
-            f.compiled = compiled_stages(plant, lambda: self.mode, held, cache, holds)
-            self.compiled = f.compiled
-
-        if controls.generic:
-            return fun_states
-        return fun if controls.holds else fun_fixed
+        self.fun = fun
+        feedback = controls.feedback
+        python = (
+            "asked for (SimOptions.loops)" if self.opt.loops == "python"
+            else "a continuous controller in Python (no feedback_form)"
+            if generic and feedback is None else None
+        )  # fmt: skip
+        self.loops = RunLoops(
+            plant, controls.held, rhs, lambda: self.mode, cache, controls.holds, python,
+            feedback,
+        )  # fmt: skip
 
     def cached_at(self, t, y) -> bool:
         """Whether the last right-hand side was evaluated at (t, y) (the same numbers)."""
@@ -501,8 +497,7 @@ class _Run:
             self.y = y = np.r_[y, c.initial_states(0.0, y, self.mode)]
         self.cache = {}
         self.reuse = False
-        self.compiled = None  # the compiled stage loops, where they apply (set by _make_fun)
-        self.fun = self._make_fun(len(y))
+        self._make_loops(len(y))
         self.fixed_inputs = not (c.generic or c.holds)  # inputs(t, y) is c.held throughout
         n_grid = int(math.floor(self.t_final / opt.output_dt + 1e-9))
         self.n_grid, self.next_k = n_grid, 0
@@ -524,26 +519,20 @@ class _Run:
                 self.samples.mode[-1] = self.mode
 
     def _fused_steps(self):
-        """The compiled clean steps (:class:`boomdyn.sim.compiled.FusedSteps`) where they can
-        stand in for the Python loop: compiled stages, inputs fixed over the run, DOP853, no
-        progress callback (set before ``start``); else None."""
-        if self.compiled is None or not self.fixed_inputs or self.method != "DOP853":
+        """The clean steps in calls of the compiled loops (:class:`boomdyn.sim.engine.FusedSteps`:
+        every input is then fixed or set inside the compiled right-hand side), on DOP853, with
+        no progress callback (set before ``start``); else None (step by step)."""
+        # compiled only: a step that raises inside a call run as Python (a user's plug-in)
+        # would lose the clean steps before it, which the step-by-step loop keeps
+        if not self.loops.compiled or self.method != "DOP853" or self.progress is not None:
             return None
-        if self.progress is not None:
-            return None
-        from boomdyn.sim.compiled import FusedSteps
-        from boomdyn.sim.hybrid import GUARD_THETA, GUARD_THETA_T
+        from boomdyn.sim.engine import FusedSteps
 
-        env = self.guards.envelope
-        limits = [GUARD_THETA_T, GUARD_THETA, math.pi - GUARD_THETA]
-        limits += [0.0] * 5 if env is None else [
-            env.l_min, env.l_max, env.theta_min, env.theta_max, env.phi_max
-        ]  # fmt: skip
-        fs = FusedSteps(
-            self.compiled, limits, env is not None, self.opt.max_steps, self.min_step,
-            self.opt.output_dt, self.n_grid,
+        g = self.guards
+        return FusedSteps(
+            self.loops, g.limits, g.envelope is not None, self.opt.max_steps, self.min_step,
+            self.opt.output_dt, self.n_grid, len(self.y),
         )  # fmt: skip
-        return fs if fs.usable else None
 
     def fused_take(self, solver) -> int:
         """Clean steps in one compiled call, their samples recorded: 0 none taken (the Python
@@ -551,11 +540,9 @@ class _Run:
         for the Python loop to finish (``_after_step`` and the rest)."""
         g_sw_old = self.g_sw_old
         got = self.fused.take(
-            solver, self.mode, g_sw_old, self.g_env_old, self.steps, self.next_k, self.F0,
+            solver, g_sw_old, self.g_env_old, self.steps, self.next_k, self.F0,
             g_sw_old is not None,
         )  # fmt: skip
-        if got is None:
-            return 0
         n, status, steps, g_old, genv = got
         if n:
             fs = self.fused
@@ -639,7 +626,9 @@ class _Run:
         opt = self.opt
         if self.solver is None:
             cls = Rk45 if self.method == "RK45" else Dop853
-            self.solver = cls(self.fun, t, self.y, t_stop, opt.rtol, opt.atol, first, f0)
+            self.solver = cls(
+                self.fun, t, self.y, t_stop, opt.rtol, opt.atol, first, f0, loops=self.loops
+            )
         else:
             self.solver.restart(t, self.y, t_stop, first_step=first, f0=f0)
 
@@ -795,8 +784,8 @@ class _Run:
         for kind, i, ta, tb in hits:
             ga = g_of(ta, kind, i)
             tr = ta if ga <= 0 else None
-            if tr is None and kind == "sw" and self.compiled is not None:  # in one call
-                tr = self.compiled.sw_root(solver, dense, ta, tb, self.F0, 1e-14, 4 * EPS)
+            if tr is None and kind == "sw":  # in one call of the loops
+                tr = self.loops.sw_root(solver, dense, ta, tb, self.F0, 1e-14, 4 * EPS)
             if tr is None:
                 tr = brent(g_of, ta, tb, args=(kind, i), xtol=1e-14, rtol=4 * EPS)
             roots.append((tr, kind, i))
@@ -880,4 +869,6 @@ class _Run:
             # the held inputs only: no plug-in is called again after it failed
             self.samples.add(0.0, y, self.mode, c.inputs_at(0.0))
         args = (self.samples, c.held, self.events, self.status, self.message, nfev, states)
-        return assemble(self.plant, *args)
+        loops = getattr(self, "loops", None)
+        how = "" if loops is None else "compiled" if loops.compiled else f"python: {loops.reason}"
+        return assemble(self.plant, *args, loops=how)

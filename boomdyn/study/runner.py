@@ -287,6 +287,7 @@ def case_summary(run: CaseRun) -> dict:
         t_end_s=float(r.t[-1]),
         **load_statistics(r),
         right_hand_side_calls=int(r.nfev),
+        loops=r.loops,
         **environment_summary(run.case.environment),
     )
 
