@@ -1,7 +1,9 @@
-"""Where a case's cost goes, against the floor of what it must call (issue 18), in one run.
+"""Where a case's cost goes, against the floor of what it must call (issues 18, 25), in one run.
 
-A paper case (fig5b, three cases; fig4/static) is timed whole (``run_case``, CPU time, best of
-interleaved rounds) and split into what it must do:
+Every built-in scenario's case is timed whole (``run_case``, CPU time, best of interleaved
+rounds; what a scenario builds once for all its cases -- the trim in the tanker's wake, the
+receiver controller's design -- made before, as ``run_scenario`` does) and split into what it
+must do:
 
 - ``N_rhs`` right-hand sides (the integrator's, counted by the plant), each a forward
   kinematics, the compiled aerodynamics kernel and a ``pin.aba`` (and, EB static, a
@@ -82,17 +84,23 @@ def loops(on: bool) -> None:
 def case_times(s, tr, rounds=7) -> list:
     """(name, best CPU time [s] with the compiled loops, with the Python loops, rhs calls,
     samples, static share of samples) per case, the two interleaved."""
+    from boomdyn.control.receiver_control import designed
+    from boomdyn.study.environment import wake_source
+
+    # built once per scenario, as run_scenario builds them: the trim in the wake, the designs
+    tr_wake = trim(s, raise_on_failure=True, wind=wake_source(s))
     items = []
     for name in builtin_names():
         sc = load_scenario(name)
-        items += [(sc, c) for c in sc.cases]
+        d = designed(s, tr, {c.receiver_control for c in sc.cases})
+        items += [(sc, c, tr_wake if c.environment.wake else tr, d) for c in sc.cases]
     best = {}
     for _ in range(rounds):
         for on in (True, False):
             loops(on)
-            for sc, c in items:
+            for sc, c, t, d in items:
                 t0 = time.process_time()
-                r = run_case(s, tr, sc, c).result
+                r = run_case(s, t, sc, c, designs=d).result
                 dt = time.process_time() - t0
                 k = f"{sc.name}/{c.name}"
                 static = float(np.mean(r.eb_state == "static"))

@@ -16,8 +16,7 @@ import pytest
 from boomdyn.analysis.trim import trim
 from boomdyn.numerics.integrators import Dop853
 from boomdyn.sim.hybrid import _H, _hermite_positive
-from boomdyn.sim.plant import Inputs, _assemble_dy
-from boomdyn.sim.result import Samples
+from boomdyn.sim.plant import _assemble_dy
 from boomdyn.sim.system import System
 
 
@@ -107,9 +106,8 @@ def test_sample_loads_are_evaluate(sys_trim):
         assert _close(be.receiver_position(Y[k, :6]), p[k])
 
 
-def test_grid_samples_are_the_dense_output():
-    """Samples.add_grid fills the rows Dense.__call__ gives one time at a time, and the
-    solver's interpolant is made once per step (its three extra stages)."""
+def test_the_interpolant_is_made_once_per_step():
+    """The solver's interpolant is made once per step (its three extra stages)."""
     calls = [0]
 
     def f(t, y):
@@ -121,15 +119,6 @@ def test_grid_samples_are_the_dense_output():
     n0 = calls[0]
     dense = sol.dense_output()
     assert sol.dense_output() is dense and calls[0] == n0 + 3
-    dt = 0.1 * (sol.t - sol.t_old)
-    k0 = int(np.ceil(sol.t_old / dt)) + 1
-    a, b = Samples(64), Samples(64)
-    a.add_grid(dt, k0, k0 + 8, dense, ("static", 0.0), Inputs())
-    for k in range(k0, k0 + 8):
-        b.add(k * dt, dense(k * dt), ("static", 0.0), Inputs())
-    for x, y in zip(a.arrays(), b.arrays(), strict=True):
-        assert _close(x, y)
-    assert a.mode == b.mode
     sol.step()
     assert sol.dense_output() is not dense
 

@@ -99,8 +99,8 @@ def _dense_grid(F, y_old, t_old, h, dt, k0, k1, out, r0):
 
 @njit
 def _grid_count(k, t_hi, dt, n_grid):
-    """``Run._record_grid``'s end index: the grid samples k, k+1, ... strictly before t_hi and
-    not within 1e-13 (relative, at least 1) of it."""
+    """The end index of the grid samples a step takes in one call: k, k+1, ... strictly before
+    t_hi and not within 1e-13 (relative, at least 1) of it."""
     lim = t_hi - 1e-13 * max(1.0, t_hi)
     while k <= n_grid and k * dt < lim:
         k += 1
@@ -129,7 +129,7 @@ def _grid_rows(
     n, R_t, R_h, R_yold, R_y, R_f, R_K0, R_dense, F3, fidx, dt, k, n_grid, T, Y, r, F, yk
 ):  # fmt: skip
     """The grid samples of n accepted DOP853 steps, each as ``Run.record_until(t_new, solver,
-    include_hi=True, y_hi=y_new)`` records them (``_record_grid``'s rows in one call, then each
+    include_hi=True, y_hi=y_new)`` records them (those strictly inside in one call, then each
     one left, the step's end state within 1e-13 of it): step i from R_t[i] = (t_old, t_new)
     with h = R_h[i], y_old, y_new, f_new and its first stage R_K0[i]; where R_dense[i], its
     interpolant's rows 3-6 are F3[fidx[i]] (``h * (D @ K)``, made by numpy) and rows 0-2
@@ -214,10 +214,6 @@ class Dense:
         out = np.empty_like(self.y_old)
         _dense_eval(self.F, self.y_old, (t - self.t_old) / self.h, out)
         return out
-
-    def grid_into(self, dt: float, k0: int, k1: int, out, r0: int) -> None:
-        """``out[r0 + k - k0] = self(k * dt)`` for k0 <= k < k1 (the output grid), in one call."""
-        _dense_grid(self.F, self.y_old, self.t_old, self.h, dt, k0, k1, out, r0)
 
 
 # ------------------------------------------------------------------ the step loops, written once

@@ -218,19 +218,6 @@ class Samples:
         self.mode.append(mode)
         self.n = k + 1
 
-    def add_grid(self, dt: float, k0: int, k1: int, dense, mode, inputs) -> None:
-        """The grid samples k * dt, k0 <= k < k1, from a step's DOP853 interpolant ``dense``
-        (:class:`boomdyn.numerics.integrators.Dense`), all in one mode and with the same
-        ``inputs`` (held over the step): the rows :meth:`add` would write, in one call."""
-        r0, m = self.n, k1 - k0
-        self._grow(r0 + m)
-        dense.grid_into(dt, k0, k1, self.y, r0)
-        for j in range(m):
-            self.t[r0 + j] = (k0 + j) * dt
-        self.controls[r0 : r0 + m] = inputs.u[:6]
-        self.mode.extend([mode] * m)
-        self.n = r0 + m
-
     def arrays(self):
         """(t (n,), y (n, n_y), controls (n, 6)), owning exactly n rows."""
         n = self.n

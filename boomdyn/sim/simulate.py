@@ -579,11 +579,7 @@ class _Run:
 
     def record_until(self, t_hi, solver, include_hi=False, y_hi=None):
         """Record the grid samples up to t_hi from the step's dense output (built only if a
-        sample lies strictly inside the step). With inputs fixed over the step (no held
-        command slewing, no continuous controller) and DOP853, the samples strictly inside go
-        into the table in one call (:meth:`Samples.add_grid`, the same numbers)."""
-        if solver is not None and self.fixed_inputs and type(solver) is Dop853:
-            self._record_grid(t_hi, solver)
+        sample lies strictly inside the step)."""
         dense, dt = None, self.opt.output_dt
         while self.next_k <= self.n_grid and self.next_k * dt <= t_hi + 1e-12 * max(1.0, t_hi):
             tk = self.next_k * dt
@@ -598,18 +594,6 @@ class _Run:
                 yk = dense(tk)
             self.add_sample(tk, yk)
             self.next_k += 1
-
-    def _record_grid(self, t_hi, solver) -> None:
-        """The grid samples that :meth:`record_until` would take from the dense output one by
-        one (strictly before t_hi and not within its 1e-13 of it), in one call."""
-        dt, k0 = self.opt.output_dt, self.next_k
-        k = k0
-        lim = t_hi - 1e-13 * max(1.0, t_hi)
-        while k <= self.n_grid and k * dt < lim:
-            k += 1
-        if k - k0 >= 2:
-            self.samples.add_grid(dt, k0, k, solver.dense_output(), self.mode, self.controls.held)
-            self.next_k = k
 
     def add_sample(self, tk, yk):
         # the holds change later: keep the values now

@@ -185,7 +185,8 @@ def run_scenario(
     **kw
         Passed to :func:`run_case`: ``alas`` (a rule base for the cases with ``alas = true``),
         ``wind`` (extra wind sources), ``rtol``, ``atol``, ``live`` (a progress callback of the
-        integration).
+        integration), ``designs`` (the receiver controllers' designs; by default made once here,
+        on this trim, and flown by every case).
 
     Returns
     -------
@@ -202,6 +203,10 @@ def run_scenario(
     out = ScenarioRun(scenario=scenario, trim=tr)
     if any(c.environment.wake for c in scenario.cases):
         out.trim_wake = trim(system, raise_on_failure=True, wind=wake_source(system))
+    if "designs" not in kw:  # the receiver's controllers designed once, flown by every case
+        from boomdyn.control.receiver_control import designed
+
+        kw["designs"] = designed(system, tr, {c.receiver_control for c in scenario.cases})
     for k, case in enumerate(scenario.cases):
         t = out.trim_wake if case.environment.wake else tr
         run = run_case(system, t, scenario, case, **kw)
