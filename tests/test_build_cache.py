@@ -147,16 +147,16 @@ def test_numba_pruning_leaves_a_users_files_inside_boomdyns_folders(tmp_path):
 
 
 def test_the_cache_folder(tmp_path, monkeypatch):
-    """``$BOOMDYN_CACHE``, else (deprecated) ``$BOOMDYN_AOT_DIR``, else ``$XDG_CACHE_HOME/boomdyn``,
-    else ``~/.cache/boomdyn``."""
-    for var in ("BOOMDYN_CACHE", "BOOMDYN_AOT_DIR", "XDG_CACHE_HOME"):
+    """``$BOOMDYN_CACHE``, else ``$XDG_CACHE_HOME/boomdyn``, else ``~/.cache/boomdyn``; the AOT
+    build's ``$BOOMDYN_AOT_DIR`` means nothing any more."""
+    for var in ("BOOMDYN_CACHE", "XDG_CACHE_HOME"):
         monkeypatch.delenv(var, raising=False)
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     assert cache_dir() == tmp_path / "home" / ".cache" / "boomdyn"
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert cache_dir() == tmp_path / "xdg" / "boomdyn"
     monkeypatch.setenv("BOOMDYN_AOT_DIR", str(tmp_path / "old"))
-    assert cache_dir() == tmp_path / "old"
+    assert cache_dir() == tmp_path / "xdg" / "boomdyn"
     monkeypatch.setenv("BOOMDYN_CACHE", str(tmp_path / "mine"))
     assert cache_dir() == tmp_path / "mine"
 

@@ -10,11 +10,9 @@ from pathlib import Path
 def cache_dir() -> Path:
     """Folder of boomdyn's caches: ``$BOOMDYN_CACHE`` (the Kane model's cache folder too), else
     ``$XDG_CACHE_HOME/boomdyn``, else ``~/.cache/boomdyn``. It may be a user's own folder:
-    boomdyn removes only what it made. (``$BOOMDYN_AOT_DIR``, its former name, is still read:
-    deprecated, removed when tests/test_compiled.py no longer sets it.)"""
-    for var in ("BOOMDYN_CACHE", "BOOMDYN_AOT_DIR"):
-        if os.environ.get(var):
-            return Path(os.environ[var])
+    boomdyn removes only what it made."""
+    if os.environ.get("BOOMDYN_CACHE"):
+        return Path(os.environ["BOOMDYN_CACHE"])
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "boomdyn"
 
