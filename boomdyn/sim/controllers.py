@@ -553,10 +553,12 @@ class ControlSystem:
         t = self.t_next
         return t if t < self.t_arrive else self.t_arrive
 
-    def sample(self, t: float, y, mode, plant) -> bool:
+    def sample(self, t: float, y, mode, evaluate) -> bool:
         """Run every sampled controller due at t (in order); True if a channel's value jumped
-        (the right-hand side at t changes). What a controller returns is checked: a mapping of
-        its declared channels to real finite numbers (else PluginError naming it)."""
+        (the right-hand side at t changes). ``evaluate(t, y, mode, inputs)``: the loads there
+        (``nozzle_load_B``, ``f12x``: ``Plant.evaluate``, or the run's compiled pass). What a
+        controller returns is checked: a mapping of its declared channels to real finite
+        numbers (else PluginError naming it)."""
         if t < self.t_next - 1e-12:
             return False
         jumped, slews, inp = False, self.t_arrive != math.inf, None
@@ -566,7 +568,7 @@ class ControlSystem:
             if inp is None:  # the inputs with the commands of the controllers run so far
                 inp = self.with_continuous(t, y, mode) if self.generic else self.inputs_at(t)
             p = self.sampled_plugs[i]
-            out = plant.evaluate(t, y[:12], mode, inp)  # loads with the held commands
+            out = evaluate(t, y[:12], mode, inp)  # loads with the held commands
             m = self.measure(t, y, mode, inp, out)
             got = _command_map(p, _call(p, "update", t, m), "update", t)
             for ch, value in got.items():

@@ -549,6 +549,26 @@ def _holds(holds):
     return HI, HD
 
 
+class _Loads:
+    """The loads at one state (what a sampled controller's measurement reads)."""
+
+    __slots__ = ("nozzle_load_B", "f12x")
+
+    def __init__(self, nozzle_load_B, f12x):
+        self.nozzle_load_B, self.f12x = nozzle_load_B, f12x
+
+
+class _OneSample:
+    """Buffers of a one-sample pass of :func:`_sample_loop`."""
+
+    def __init__(self, V):
+        self.V = V
+        self.T, self.Y = np.zeros(1), np.zeros((1, 12))
+        self.static, self.direction = np.zeros(1, dtype=bool), np.zeros(1)
+        self.controls, self.dy = np.zeros((1, 6)), np.empty(12)
+        self.nl, self.f12x, self.p = np.zeros((1, 3)), np.zeros(1), np.zeros((1, 3))
+
+
 class RunLoops(Loops):
     """A run's loops (:class:`boomdyn.numerics.integrators.Loops`): compiled with the fast
     right-hand side where :func:`bound_arguments` allows it, else as Python around ``rhs``
@@ -575,9 +595,12 @@ class RunLoops(Loops):
         self.attempts_loop, self.dense_loop = k["attempts"], k["dense"]
         self.be, self.mode_of, self.cache, self.holds = be, mode_of, cache, holds
         self.feedback = feedback is not None
+        self.plant, self.inputs = plant, inputs
         if self.compiled:
             self._ctx, self.wind, self.W = bound  # the context lives as long as these loops
-            self.friction_of = be._hot.coupled
+            self.friction_of = m = be._hot.coupled
+            V = (m.v_R_eb, m.v_R_r, m.v_f_r, m.v_f_eb, m.v_p_r, m.geometry.p_NR_R)
+            self._one = _OneSample(V)
         else:
             self.wind, self.W = False, self
         self._packed = (None, 0, _NO_HOLDS)  # (solver, its segment, the holds packed for it)
@@ -609,6 +632,24 @@ class RunLoops(Loops):
         c["f12x"], c["t"] = f12x, t
         c["y"][:] = y
         c["dy"][:] = dy
+
+    def evaluate(self, t, y, mode, inputs):
+        """The loads at (t, y) in ``mode`` with ``inputs`` (``nozzle_load_B`` [N, S_B],
+        ``f12x`` [N]): one compiled pass of :func:`_sample_loop` (``inputs`` must be the run's
+        held inputs, which the compiled right-hand side reads), else ``Plant.evaluate``."""
+        if not self.compiled or inputs is not self.inputs:
+            return self.plant.evaluate(t, y, mode, inputs)
+        b = self._one
+        b.T[0], b.Y[0, :12] = t, y[:12]
+        b.static[0] = mode[0] == "static"
+        b.direction[0] = 0.0 if b.static[0] else float(mode[1])
+        b.controls[0] = inputs.u[:6]
+        fr = self.friction_of.friction
+        S = (False, 0.0, float(fr.F0), float(fr.Fk), *_NO_HOLDS, self.wind, False)
+        _sample_loop(S, self.W, b.V, inputs.u, b.T, b.Y, b.static, b.direction, b.controls,
+                     b.dy, b.nl, b.f12x, b.p)  # fmt: skip
+        self.be.calls += 1
+        return _Loads(b.nl[0].copy(), float(b.f12x[0]))
 
     def f12x(self, solver, t, y) -> float:
         """F12x [N] of a fresh right-hand side at (t, y); the run's cache is left alone."""

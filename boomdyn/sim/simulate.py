@@ -574,7 +574,7 @@ class _Run:
             c.arrive(t)
         if t < c.t_next - 1e-12:
             return
-        jumped = c.sample(t, self.y, self.mode, self.plant)
+        jumped = c.sample(t, self.y, self.mode, self.loops.evaluate)
         self.reuse = not jumped and self.cached_at(t, self.y)
 
     def record_until(self, t_hi, solver, include_hi=False, y_hi=None):
