@@ -128,8 +128,15 @@ def test_a_bad_feedback_form_is_refused_naming_the_controller(system, tr):
 
 
 class _Missed:
-    def __init__(self, misses):
-        self._cache_misses = {"sig": misses}
+    """A dispatcher whose cache misses grow while the run goes (``grows``: it compiles)."""
+
+    def __init__(self, grows):
+        self.grows, self.n = grows, 0
+
+    @property
+    def _cache_misses(self):
+        self.n += self.grows
+        return {"sig": self.n}
 
 
 class _Loops:
@@ -139,7 +146,7 @@ class _Loops:
         self.k = {"steps": _Missed(misses)}
 
 
-@pytest.mark.parametrize("misses,said", [(1, True), (0, False)])
+@pytest.mark.parametrize("misses,said", [(1, True), (0, False)])  # compiling, or loading
 def test_compile_notice_only_while_numba_compiles(monkeypatch, capsys, misses, said):
     monkeypatch.setattr(engine, "_NOTICED", [])
     with engine.first_compiled_run(_Loops(misses), after=0.05):

@@ -447,12 +447,15 @@ def first_compiled_run(loops, after: float = 10.0):
     done = threading.Event()
     t0 = time.monotonic()
 
-    def compiling() -> bool:  # numba counts a miss of its cache before it compiles
-        kernels = [*loops.k.values(), _sample_loop]
-        return any(sum(getattr(d, "_cache_misses", {}).values()) for d in kernels)
+    kernels = [*loops.k.values(), _sample_loop]
+
+    def misses() -> int:  # numba counts a miss of its cache before it compiles
+        return sum(sum(getattr(d, "_cache_misses", {}).values()) for d in kernels)
+
+    before = misses()
 
     def notice():
-        if done.wait(after) or not compiling():
+        if done.wait(after) or misses() == before:
             return
         print("boomdyn: compiling the simulator's loops (numba; once after an install, "
               "1-2 min; then cached) ...", file=sys.stderr, flush=True)  # fmt: skip
