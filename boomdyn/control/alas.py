@@ -18,7 +18,10 @@ from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 
+import numpy as np
+
 from boomdyn.base.errors import ConfigError
+from boomdyn.base.jit import njit
 from boomdyn.base.params import finite_float, read_toml
 
 DEG = math.pi / 180.0
@@ -37,24 +40,44 @@ class FuzzyRuleBase:
     singletons: dict
     rules: dict
 
+    def __post_init__(self):
+        # the rules as one table (left foot, peak, right foot, output) a row, for _sugeno
+        rows = [(*self.sets[k], self.singletons[v]) for k, v in self.rules.items()]
+        object.__setattr__(self, "table", np.array(rows, dtype=float).reshape(-1, 4))
+
     def membership(self, name: str, x: float) -> float:
+        """Degree of membership of x in input set ``name`` (triangular)."""
         a, b, c = self.sets[name]
-        if x == b:
-            return 1.0
-        if x < b:
-            return 0.0 if x <= a else (x - a) / (b - a)
-        return 0.0 if x >= c else (c - x) / (c - b)
+        return _triangle(a, b, c, float(x))
 
     def infer(self, x: float) -> float:
         """Weighted-average output for the normalized input x (clipped to [-1, 1])."""
-        x = min(1.0, max(-1.0, x))
-        num = den = 0.0
-        for s_in, s_out in self.rules.items():
-            mu = self.membership(s_in, x)
-            if mu > 0.0:
-                num += mu * self.singletons[s_out]
-                den += mu
-        return num / den if den > 0.0 else 0.0
+        return _sugeno(self.table, float(x))
+
+
+@njit
+def _triangle(a, b, c, x):
+    """Triangular membership with feet a, c and peak b."""
+    if x == b:
+        return 1.0
+    if x < b:
+        return 0.0 if x <= a else (x - a) / (b - a)
+    return 0.0 if x >= c else (c - x) / (c - b)
+
+
+@njit
+def _sugeno(table, x):
+    """Zero-order Sugeno inference: the membership-weighted average of the rules' singleton
+    outputs at x clipped to [-1, 1] (rows of ``table``: left foot, peak, right foot, output);
+    0 where no set covers x."""
+    x = min(1.0, max(-1.0, x))
+    num = den = 0.0
+    for i in range(table.shape[0]):
+        mu = _triangle(table[i, 0], table[i, 1], table[i, 2], x)
+        if mu > 0.0:
+            num += mu * table[i, 3]
+            den += mu
+    return num / den if den > 0.0 else 0.0
 
 
 @dataclass(frozen=True)
