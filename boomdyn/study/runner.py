@@ -85,7 +85,22 @@ def case_controllers(
     return out
 
 
-def run_case(
+@dataclass
+class BuiltCase:
+    """A case ready to run, as plain data: what :func:`run_built` passes to ``simulate``."""
+
+    case: Case
+    plant: object
+    y0: np.ndarray
+    horizon: float
+    inputs: Inputs
+    envelope: object
+    options: SimOptions
+    controllers: list
+    wind: list | None
+
+
+def build_case(
     system: System,
     tr: TrimResult,
     scenario: Scenario,
@@ -95,16 +110,14 @@ def run_case(
     wind=None,
     rtol=1e-9,
     atol=1e-9,
-    live=None,
     designs=None,
-) -> CaseRun:
-    """Simulate one case from the trimmed state (``wind``: extra sources, see ``simulate``;
-    ``designs``: controller designs fixed for a whole study, see :func:`case_controllers`).
-
-    The case's environment (:mod:`boomdyn.study.environment`) adds its sources; a case in the
-    tanker's wake starts from the trim in the wake (``tr`` if it is one, else trimmed here).
-    Still air (no source at all) is exactly the run without wind.
-    """
+) -> BuiltCase:
+    """Build one case from the trimmed state (``wind``: extra sources, see ``simulate``;
+    ``designs``: controller designs fixed for a whole study, see :func:`case_controllers`):
+    its environment's sources (:mod:`boomdyn.study.environment`), initial state, inputs,
+    options and controllers. A case in the tanker's wake starts from the trim in the wake
+    (``tr`` if it is one, else trimmed here). Still air (no source at all) is exactly the run
+    without wind."""
     cfg = system.config
     env = case.environment
     if env.wake and tr.inputs.wind is None:
@@ -112,22 +125,38 @@ def run_case(
     sources = environment_sources(env, system, scenario.horizon)
     if wind is not None:
         sources += list(wind) if isinstance(wind, list | tuple) else [wind]
-    wind = sources or None
     y0 = disturbed_state(
         system.model, tr.q, case.displacement, case.velocity, case.velocity_convention
     )
-    opts = SimOptions(rtol=rtol, atol=atol, output_dt=scenario.output_dt, eb_mode=case.eb_mode)
-    kw = dict(
+    return BuiltCase(
+        case=case,
+        plant=system.plant,
+        y0=y0,
+        horizon=scenario.horizon,
         inputs=case_inputs(tr, case),
         envelope=cfg.envelope,
-        options=opts,
+        options=SimOptions(
+            rtol=rtol, atol=atol, output_dt=scenario.output_dt, eb_mode=case.eb_mode
+        ),
         controllers=case_controllers(system, tr, case, alas=alas, designs=designs),
-        wind=wind,
-        progress=live,
+        wind=sources or None,
     )
+
+
+def run_built(b: BuiltCase, live=None) -> CaseRun:
+    """Run a built case (``live``: a progress callback of the integration)."""
+    kw = dict(
+        inputs=b.inputs, envelope=b.envelope, options=b.options, controllers=b.controllers,
+        wind=b.wind, progress=live,
+    )  # fmt: skip
     t0 = time.perf_counter()
-    res = guarded_simulate(system.plant, y0, scenario.horizon, **kw)
-    return CaseRun(case=case, result=res, wall_time=time.perf_counter() - t0)
+    res = guarded_simulate(b.plant, b.y0, b.horizon, **kw)
+    return CaseRun(case=b.case, result=res, wall_time=time.perf_counter() - t0)
+
+
+def run_case(system: System, tr: TrimResult, scenario: Scenario, case: Case, *, live=None, **kw):
+    """Build one case (:func:`build_case`, its keywords) and run it (:func:`run_built`)."""
+    return run_built(build_case(system, tr, scenario, case, **kw), live=live)
 
 
 #: floating-point faults that end a case as failed (underflow to zero is not a fault)
