@@ -5,6 +5,22 @@ import boomdyn
 from boomdyn.dynamics.kinematics import I_L
 
 
+@pytest.fixture(scope="module")
+def system():
+    """The reference system (built once per test module)."""
+    from boomdyn.sim.system import System
+
+    return System.build()
+
+
+@pytest.fixture(scope="module")
+def tr(system):
+    """Its trim (an error if it does not trim)."""
+    from boomdyn.analysis.trim import trim
+
+    return trim(system, raise_on_failure=True)
+
+
 @pytest.fixture(scope="session")
 def model():
     """Reference model (default friction)."""

@@ -24,16 +24,6 @@ from boomdyn.sim.system import System
 
 
 @pytest.fixture(scope="module")
-def system():
-    return System.build()
-
-
-@pytest.fixture(scope="module")
-def tr(system):
-    return trim(system, raise_on_failure=True)
-
-
-@pytest.fixture(scope="module")
 def report(system, tr):
     return design.design_report(system, tr)
 

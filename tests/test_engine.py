@@ -21,14 +21,6 @@ from boomdyn.sim.system import System
 FAST = native.available() and HAVE_NUMBA
 
 
-@pytest.fixture(scope="module")
-def system():
-    return System.build()
-
-
-@pytest.fixture(scope="module")
-def tr(system):
-    return trim(system, raise_on_failure=True)
 
 
 def _run(system, tr, **kw):

@@ -18,10 +18,6 @@ from boomdyn.study.scenario import load_scenario, parse_case
 HORIZON = 2.0  # s: long enough for the gusts to load the boom (the field's scale is ~2.4 s)
 
 
-@pytest.fixture(scope="module")
-def system():
-    return System.build()
-
 
 @pytest.fixture(scope="module")
 def trims(system):

@@ -12,7 +12,6 @@ import warnings
 import numpy as np
 import pytest
 
-from boomdyn.analysis.trim import trim
 from boomdyn.sim.environment import WindField
 from boomdyn.sim.protocols import AddingWindSource, PluginError
 from boomdyn.sim.simulate import UNTRIMMED, SimOptions, UntrimmedRunWarning, simulate
@@ -22,14 +21,6 @@ T_BAD = 0.06  # the plug-ins below turn hostile after this time [s]
 HORIZON = 0.15
 
 
-@pytest.fixture(scope="module")
-def system():
-    return System.build()
-
-
-@pytest.fixture(scope="module")
-def tr(system):
-    return trim(system)
 
 
 def _run(system, tr, **kw):

@@ -7,23 +7,11 @@ import numpy as np
 import pytest
 
 import boomdyn
-from boomdyn.analysis.trim import trim
 from boomdyn.control.alas import load_alas
 from boomdyn.dynamics.kinematics import I_L
 from boomdyn.sim.environment import WindField
 from boomdyn.sim.protocols import CHANNELS, ContinuousController, SampledController, WindSource
 from boomdyn.sim.simulate import SimOptions, simulate
-from boomdyn.sim.system import System
-
-
-@pytest.fixture(scope="module")
-def system():
-    return System.build()
-
-
-@pytest.fixture(scope="module")
-def tr(system):
-    return trim(system)
 
 
 # ---------------------------------------------------------------- wind: a user's source

@@ -13,19 +13,10 @@ from scipy.linalg import expm
 from boomdyn.analysis.modes import FreeReceiver, analyze, classify_coupled, linearize_coupled
 from boomdyn.analysis.trim import trim
 from boomdyn.base.params import FlightCondition, ReceiverPosition
-from boomdyn.sim.system import System
 
 DEG = math.pi / 180
 
 
-@pytest.fixture(scope="module")
-def system():
-    return System.build()
-
-
-@pytest.fixture(scope="module")
-def tr(system):
-    return trim(system)
 
 
 def test_cli_trim_json_reproduces_paper():

@@ -9,17 +9,26 @@ import time
 
 
 @contextlib.contextmanager
-def heartbeat(what: str, expect: str, every: float = 30.0):
-    """Say on stderr that ``what`` starts (``expect``: how long it usually takes), then every
-    ``every`` [s] how long it has run, until the block ends."""
-    print(f"{what} ({expect}) ...", file=sys.stderr, flush=True)
-    t0 = time.monotonic()
+def heartbeat(what: str, expect: str, every: float = 30.0, after: float = 0.0, when=None):
+    """Say on stderr that ``what`` runs (``expect``: how long it usually takes), then every
+    ``every`` [s] how long it has run, until the block ends. ``after`` [s]: say nothing unless
+    the block is still running then and (``when``, a callable) ``when()`` holds then."""
     done = threading.Event()
+    t0 = time.monotonic()
+
+    def say():
+        print(f"{what} ({expect}) ...", file=sys.stderr, flush=True)
 
     def beat():
+        if after > 0.0:
+            if done.wait(after) or (when is not None and not when()):
+                return
+            say()
         while not done.wait(every):
             print(f"  ... {what}: {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
 
+    if after <= 0.0:
+        say()
     t = threading.Thread(target=beat, daemon=True)
     t.start()
     try:

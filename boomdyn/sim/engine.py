@@ -27,14 +27,12 @@ from __future__ import annotations
 
 import contextlib
 import math
-import sys
-import threading
-import time
 import types
 
 import numpy as np
 
 from boomdyn.base import jit
+from boomdyn.base.heartbeat import heartbeat
 from boomdyn.base.jit import borrowing, njit
 from boomdyn.dynamics.coupled import _static_combine
 from boomdyn.dynamics.kinematics import I_L
@@ -444,32 +442,16 @@ def first_compiled_run(loops, after: float = 10.0):
         yield
         return
     _NOTICED.append(True)
-    done = threading.Event()
-    t0 = time.monotonic()
-
     kernels = [*loops.k.values(), _sample_loop]
 
     def misses() -> int:  # numba counts a miss of its cache before it compiles
         return sum(sum(getattr(d, "_cache_misses", {}).values()) for d in kernels)
 
     before = misses()
-
-    def notice():
-        if done.wait(after) or misses() == before:
-            return
-        print("boomdyn: compiling the simulator's loops (numba; once after an install, "
-              "1-2 min; then cached) ...", file=sys.stderr, flush=True)  # fmt: skip
-        while not done.wait(30.0):
-            print(f"  ... still compiling: {time.monotonic() - t0:.0f} s", file=sys.stderr,
-                  flush=True)  # fmt: skip
-
-    th = threading.Thread(target=notice, daemon=True)
-    th.start()
-    try:
+    what = "boomdyn: compiling the simulator's loops"
+    expect = "numba; once after an install, 1-2 min; then cached"
+    with heartbeat(what, expect, after=after, when=lambda: misses() > before):
         yield
-    finally:
-        done.set()
-        th.join()
 
 
 _NO_HOLDS = (np.zeros(0, np.int64), np.zeros((0, 5)))
