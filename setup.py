@@ -2,7 +2,7 @@
 
 ``boomdyn/base/pinshim.cpp`` exposes Pinocchio's ``forwardKinematics``, ``aba``,
 ``computeMinverse`` and ``rnea`` as C functions for the compiled loops of
-``boomdyn.sim.compiled``. It is compiled here, by the build backend during ``pip install``,
+``boomdyn.sim.engine``. It is compiled here, by the build backend during ``pip install``,
 against the Pinocchio wheel of the build environment (``[build-system] requires`` in
 pyproject.toml: its headers and ``libpinocchio_default`` in ``cmeel.prefix``, Eigen's headers
 from cmeel-eigen, boost.python's from cmeel-boost), with the definitions Pinocchio's CMake

@@ -60,18 +60,6 @@ def source_hash() -> str:
     return h.hexdigest()[:16]
 
 
-# deprecated stubs, removed when compiled.py no longer calls them (there is no ahead-of-time
-# build any more: the kernels always come from numba's JIT or plain Python)
-def aot_in_use() -> bool:
-    """Always False (no ahead-of-time build exists)."""
-    return False
-
-
-def aot_exported(kernel) -> bool:
-    """Always True (every kernel is compiled by the JIT when it is first needed)."""
-    return True
-
-
 _DISPATCHERS: dict = {}  # key -> numba dispatcher (JIT), made on demand
 
 
@@ -240,7 +228,7 @@ def jit_dispatcher(fn):
     dispatchers too (in a copy of its globals), since numba cannot call the lazy wrapper a
     module's name may still hold (:func:`_lazy`); a module's ``__boomdyn_jit_globals__()``, if it
     has one, adds names that exist only for numba (the external C functions of
-    :mod:`boomdyn.sim.compiled`)."""
+    :mod:`boomdyn.sim.engine`)."""
     key = kernel_key(fn)
     if key not in _DISPATCHERS:  # at a first call (its module loaded)
         prepare_numba()
@@ -270,7 +258,7 @@ def borrowing(fn):
     """Mark kernel ``fn`` (under :func:`njit`) to be compiled without numba's reference counting
     of arrays (its NRT): its calls to other kernels pass their array arguments as they are,
     without an atomic increment and decrement per array and call (~0.85 us for the 44 arguments
-    of the right-hand side of :mod:`boomdyn.sim.compiled`, a quarter of its cost). Only for a
+    of the right-hand side of :mod:`boomdyn.sim.engine`, a quarter of its cost). Only for a
     kernel that allocates no array and returns none, every array it reads being owned by its
     caller for the whole call (numba refuses to compile an allocation in it). The arithmetic is
     the same. Every other kernel is compiled with the counting (it does not inherit a borrowing

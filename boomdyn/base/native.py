@@ -1,6 +1,6 @@
 """Pinocchio's C++ algorithms for compiled callers: the extension ``boomdyn.base._pinshim``.
 
-boomdyn's stage and sample loops (:mod:`boomdyn.sim.compiled`) are numba kernels; numba cannot
+boomdyn's compiled loops (:mod:`boomdyn.sim.engine`) are numba kernels; numba cannot
 call Pinocchio's Python bindings, so this small extension (``pinshim.cpp``) offers
 ``forwardKinematics``, ``aba``, ``computeMinverse`` and ``rnea`` as C functions (``bd_fk``,
 ``bd_aba``, ``bd_minv``, ``bd_rnea``) on the very Model, Data and external forces the Python
