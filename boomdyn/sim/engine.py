@@ -575,6 +575,10 @@ class RunLoops(Loops):
             else f"the {be.name} backend"
         )  # fmt: skip
         self.compiled = bound is not None
+        if not self.compiled and jit.HAVE_NUMBA and hasattr(be, "_hot"):
+            from boomdyn.base import native
+
+            native.note_missing_once()  # one line a process when the extension is missing
         k = kernels(self.compiled)
         self.k = k
         self.attempts_loop, self.dense_loop = k["attempts"], k["dense"]
