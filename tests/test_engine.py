@@ -12,15 +12,14 @@ from boomdyn.analysis.trim import trim
 from boomdyn.base import native
 from boomdyn.base.jit import HAVE_NUMBA
 from boomdyn.control.receiver_control import resolve
-from boomdyn.sim import engine
+from boomdyn.control.station_keeping import StationKeeping
+from boomdyn.sim import engine, feedback
 from boomdyn.sim.controllers import ControlSystem, Measurer, channel_limits
 from boomdyn.sim.protocols import CHANNELS, PluginError
 from boomdyn.sim.simulate import SimOptions, simulate
 from boomdyn.sim.system import System
 
 FAST = native.available() and HAVE_NUMBA
-
-
 
 
 def _run(system, tr, **kw):
@@ -85,8 +84,8 @@ def test_feedback_form_is_the_controllers_own_law(system, tr):
     derivatives) against StationKeeping.output and .derivatives at random states, including
     saturated commands and rates."""
     sk, c = _station_keeping(system, tr)
-    FB = c.feedback
-    assert FB is not None and FB[0].shape == (4, 16)
+    FB, why = c.feedback()
+    assert why is None and FB[0].shape == (4, 16)
     rng = np.random.default_rng(3)
     lim = channel_limits(system.config)
     for k in range(40):
@@ -94,58 +93,172 @@ def test_feedback_form_is_the_controllers_own_law(system, tr):
         y = np.r_[tr.q + scale * rng.normal(0, 0.02, 6), scale * rng.normal(0, 0.1, 6)]
         x = sk.a_trim + scale * np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 300.0)]
         y16, u, dy = np.r_[y, x], np.zeros(7), np.zeros(16)
-        engine._feedback_out(FB, y16, u)
-        engine._feedback_dy(FB, y16, dy)
+        feedback._feedback_out(FB, y16, u)
+        feedback._feedback_dy_entry(FB, y16, dy)
         m = type("M", (), {"q": y[:6], "v": y[6:12]})()
-        want = sk.derivatives(0.0, x, m)
+        want = _actuators_by_hand(sk, x, m)
         assert np.allclose(dy[12:], want, rtol=1e-12, atol=1e-9 * np.max(np.abs(want))), k
         for ch, v in sk.output(0.0, x, m).items():
             assert u[CHANNELS.index(ch)] == lim[ch].clip(v)
 
 
-def test_a_bad_feedback_form_is_refused_naming_the_controller(system, tr):
+def _actuators_by_hand(sk, x, m):
+    """The station-keeping law written out here (the module docstring's formulas): command
+    a_trim - K e within the limits, then the surfaces' rate-limited first order and the
+    engine's lag."""
+    act = sk.actuators
+    e = np.concatenate((np.asarray(m.q) - sk.q_trim, m.v, x - sk.a_trim))
+    c = sk.a_trim - sk.K @ e
+    lim = np.asarray(act.limits)
+    c[:3] = np.clip(c[:3], -lim, lim)
+    c[3] = min(act.thrust_max, max(0.0, c[3]))
+    d = np.empty(4)
+    d[:3] = np.clip(act.bandwidth * (c[:3] - x[:3]), -np.asarray(act.rates), act.rates)
+    d[3] = (c[3] - x[3]) / act.engine_lag
+    return d
+
+
+def _form_variant(sk, change):
+    class Variant(type(sk)):
+        def feedback_form(self):
+            return change(*super().feedback_form())
+
+        derivatives, output = type(sk).derivatives, type(sk).output
+
+    return Variant(sk.K, sk.q_trim, sk.a_trim, sk.actuators, name="variant")
+
+
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        (lambda K, *r: (K[:, :12], *r), "feedback_form must give arrays of shapes"),
+        (lambda K, q, a, bw, lo, hi, rate, ch: (K, q, a, bw, lo, hi, rate * np.nan, ch),
+         "rates > 0"),
+        (lambda K, q, a, bw, lo, hi, rate, ch: (K, q, a, bw, hi, lo, rate, ch), "lo <= hi"),
+        (lambda K, q, a, bw, lo, hi, rate, ch: (K * np.inf, q, a, bw, lo, hi, rate, ch),
+         "non-finite"),
+        (lambda *f: (*f[:7], ("boom_elevator",) * 4), "distinct channels"),
+    ],
+)  # fmt: skip
+def test_a_bad_feedback_form_is_refused_naming_the_controller(system, tr, change, match):
+    sk, _ = _station_keeping(system, tr)
+    c = ControlSystem(
+        [_form_variant(sk, change)], tr.inputs, channel_limits(system.config), system.plant,
+        Measurer(system.plant, np.zeros(3)), None,
+    )  # fmt: skip
+    with pytest.raises(PluginError, match=f"variant.*{match}"):
+        c.feedback()
+
+
+def test_the_channels_map_by_name_not_by_order(system, tr):
+    """A form whose channels come in another order than the states' commands flies the same
+    law: compiled and as Python agree."""
+    sk, _ = _station_keeping(system, tr)
+    flipped = StationKeeping(
+        sk.K, sk.q_trim, sk.a_trim, sk.actuators,
+        commands={c: "position" for c in reversed(list(sk.commands))},
+    )  # fmt: skip
+    a, b = (
+        _run(system, tr, controllers=[flipped], options=SimOptions(loops=how))
+        for how in ("auto", "python")
+    )
+    assert a.status == b.status and [e.kind for e in a.events] == [e.kind for e in b.events]
+    assert np.allclose(a.q, b.q, rtol=1e-7, atol=1e-9)
+
+
+def test_a_subclass_with_its_own_law_runs_as_python(system, tr):
     sk, _ = _station_keeping(system, tr)
 
-    class Broken(type(sk)):
-        def feedback_form(self):
-            K, *rest = super().feedback_form()
-            return (K[:, :12], *rest)
+    class Gentler(StationKeeping):
+        def derivatives(self, t, x, m):
+            return 0.5 * super().derivatives(t, x, m)
 
-    bad = Broken(sk.K, sk.q_trim, sk.a_trim, sk.actuators, name="broken")
-    with pytest.raises(PluginError, match="broken.*feedback_form must give arrays of shapes"):
-        ControlSystem(
-            [bad], tr.inputs, channel_limits(system.config), system.plant,
-            Measurer(system.plant, np.zeros(3)), None,
-        )  # fmt: skip
+    g = Gentler(sk.K, sk.q_trim, sk.a_trim, sk.actuators)
+    r = _run(system, tr, controllers=[g])
+    assert r.loops == (
+        "python: a continuous controller in Python: controller 'station_keeping' (Gentler) "
+        "overrides its law but not its feedback_form"
+    )
 
 
-class _Missed:
-    """A dispatcher whose cache misses grow while the run goes (``grows``: it compiles)."""
+class _HoldThrust:
+    """A continuous controller holding the thrust at its trim (one state), with a feedback
+    form that fails when asked."""
 
-    def __init__(self, grows):
-        self.grows, self.n = grows, 0
+    name, state_names = "hold", ("thrust",)
+    commands = {"receiver_thrust": "position"}
 
-    @property
-    def _cache_misses(self):
-        self.n += self.grows
-        return {"sig": self.n}
+    def __init__(self, thrust):
+        self.thrust = thrust
+
+    def initial_state(self, m):
+        return np.array([self.thrust])
+
+    def derivatives(self, t, x, m):
+        return np.zeros(1)
+
+    def output(self, t, x, m):
+        return {"receiver_thrust": float(x[0])}
+
+    def feedback_form(self):
+        raise RuntimeError("the form is broken")
+
+
+def test_the_form_is_asked_for_only_where_it_would_be_flown(system, tr):
+    """Run as Python, a controller's form is never asked for; compiled, its fault fails the
+    run naming the controller."""
+    c = _HoldThrust(tr.inputs.receiver["thrust"])
+    r = _run(system, tr, controllers=[c], options=SimOptions(loops="python"))
+    assert r.loops == "python: asked for (SimOptions.loops)" and r.status == "completed"
+    bad = _run(system, tr, controllers=[c])
+    assert bad.status == "failed" and "hold" in bad.message and "the form is broken" in bad.message
 
 
 class _Loops:
     compiled = True
 
-    def __init__(self, misses):
-        self.k = {"steps": _Missed(misses)}
 
-
-@pytest.mark.parametrize("misses,said", [(1, True), (0, False)])  # compiling, or loading
-def test_compile_notice_only_while_numba_compiles(monkeypatch, capsys, misses, said):
+@pytest.mark.parametrize("busy,said", [(True, True), (False, False)])  # compiling, or not
+def test_compile_notice_only_while_numba_compiles(monkeypatch, capsys, busy, said):
     monkeypatch.setattr(engine, "_NOTICED", [])
-    with engine.first_compiled_run(_Loops(misses), after=0.05):
+    with engine.first_compiled_run(_Loops(), after=0.05, compiling=lambda: busy):
         time.sleep(0.3)
     err = capsys.readouterr().err
     assert ("compiling the simulator's loops" in err) is said
     assert err.count("\n") == (1 if said else 0)
-    with engine.first_compiled_run(_Loops(misses), after=0.0):  # once per process
+    with engine.first_compiled_run(_Loops(), after=0.0, compiling=lambda: True):  # once
         time.sleep(0.1)
     assert capsys.readouterr().err == ""
+
+
+def test_numba_compiling_sees_the_compiler_lock_held_by_another_thread():
+    import threading
+
+    pytest.importorskip("numba")
+    from numba.core.compiler_lock import global_compiler_lock
+
+    assert not engine.numba_compiling()
+    held, release = threading.Event(), threading.Event()
+
+    def hold():
+        with global_compiler_lock:
+            held.set()
+            release.wait(5)
+
+    th = threading.Thread(target=hold)
+    th.start()
+    held.wait(5)
+    try:
+        assert engine.numba_compiling()
+    finally:
+        release.set()
+        th.join()
+    assert not engine.numba_compiling()
+
+
+def test_python_runs_take_their_loads_as_python_and_leave_the_cache(system, tr):
+    """loops = "python" is Python throughout: the sample loads too (the run says so), with the
+    same numbers as the compiled pass to rounding."""
+    a = _run(system, tr)
+    b = _run(system, tr, options=SimOptions(loops="python"))
+    assert np.allclose(a.nozzle_load_B, b.nozzle_load_B, rtol=1e-7, atol=1e-6)

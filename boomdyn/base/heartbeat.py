@@ -11,24 +11,32 @@ import time
 @contextlib.contextmanager
 def heartbeat(what: str, expect: str, every: float = 30.0, after: float = 0.0, when=None):
     """Say on stderr that ``what`` runs (``expect``: how long it usually takes), then every
-    ``every`` [s] how long it has run, until the block ends. ``after`` [s]: say nothing unless
-    the block is still running then and (``when``, a callable) ``when()`` holds then."""
+    ``every`` [s] how long it has run, until the block ends. ``after`` [s]: the first line only
+    once the block has run that long; ``when`` (a callable): each line only while ``when()``
+    holds."""
     done = threading.Event()
     t0 = time.monotonic()
+    said = []
 
-    def say():
-        print(f"{what} ({expect}) ...", file=sys.stderr, flush=True)
+    def line():
+        if when is not None and not when():
+            return
+        if said:
+            print(f"  ... {what}: {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
+        else:
+            print(f"{what} ({expect}) ...", file=sys.stderr, flush=True)
+            said.append(True)
 
     def beat():
         if after > 0.0:
-            if done.wait(after) or (when is not None and not when()):
+            if done.wait(after):
                 return
-            say()
+            line()
         while not done.wait(every):
-            print(f"  ... {what}: {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
+            line()
 
     if after <= 0.0:
-        say()
+        line()
     t = threading.Thread(target=beat, daemon=True)
     t.start()
     try:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from boomdyn.base.params import Config
+from boomdyn.sim.feedback import actuator_rate
 
 #: the channels the receiver actuators drive (contract CHANNELS order)
 RECEIVER_CHANNELS = ("receiver_elevator", "receiver_aileron", "receiver_rudder", "receiver_thrust")
@@ -45,22 +46,27 @@ class Actuators:
             thrust_max=ra.thrust_max,
         )
 
-    def clip_command(self, cmd) -> np.ndarray:
-        """Commands inside the position limits and the thrust range."""
-        lim = np.asarray(self.limits)
-        out = np.empty(4)
-        out[:3] = np.clip(cmd[:3], -lim, lim)
-        out[3] = min(self.thrust_max, max(0.0, float(cmd[3])))
-        return out
+    def law(self) -> tuple:
+        """(bandwidth, command lo, command hi, rate) per channel, the form of
+        :func:`boomdyn.sim.feedback.actuator_rate`: the engine's ``(cmd - T) / tau`` as a
+        bandwidth 1/tau with no rate limit."""
+        lim = np.asarray(self.limits, dtype=float)
+        return (
+            np.array([self.bandwidth] * 3 + [1.0 / self.engine_lag]),
+            np.r_[-lim, 0.0],
+            np.r_[lim, self.thrust_max],
+            np.r_[np.asarray(self.rates, dtype=float), np.inf],
+        )
 
     def derivatives(self, a, cmd) -> np.ndarray:
         """da/dt for state ``a`` (4,) under command ``cmd`` (4,) [rad/s, N/s]."""
-        c = self.clip_command(cmd)
-        rates = np.asarray(self.rates)
-        d = np.empty(4)
-        d[:3] = np.clip(self.bandwidth * (c[:3] - a[:3]), -rates, rates)
-        d[3] = (c[3] - a[3]) / self.engine_lag
-        return d
+        bw, lo, hi, rate = self.law()
+        return np.array(
+            [
+                actuator_rate(bw[i], lo[i], hi[i], rate[i], float(cmd[i]), float(a[i]))
+                for i in range(4)
+            ]
+        )
 
     def linear(self) -> tuple[np.ndarray, np.ndarray]:
         """(A_a, B_a) of the unsaturated actuators, a' = A_a a + B_a cmd."""

@@ -1,13 +1,15 @@
 """Receiver station keeping: a full-state autopilot that holds the contact position.
 
 The receiver is flown on the bare airframe (its built-in augmentation off): the command to the
-actuators is ``a_c = a_trim - K [q - q_trim, v, a - a_trim]`` with q, v the six paper coordinates
-(the boom's phi, theta, l and the nozzle angles psi_t, theta_t, phi_t, which fix the receiver's
-pose relative to the tanker) and their rates, and ``a`` the actuator states (elevator, aileron,
-rudder, thrust). Holding q at its trim value holds the receiver centre of mass at the contact
-position with wings level. K is an LQR gain designed on the coupled linearization
-(:mod:`boomdyn.control.design`); the actuators are :class:`boomdyn.control.actuators.Actuators`
-(rate and position limits, engine lag), integrated as the controller's own states.
+actuators is ``a_c = a_trim - K [q - q_trim, v, a - a_trim]`` (the law of
+:mod:`boomdyn.sim.feedback`, which this controller offers as its ``feedback_form``) with q, v
+the six paper coordinates (the boom's phi, theta, l and the nozzle angles psi_t, theta_t,
+phi_t, which fix the receiver's pose relative to the tanker) and their rates, and ``a`` the
+actuator states (elevator, aileron, rudder, thrust). Holding q at its trim value holds the
+receiver centre of mass at the contact position with wings level. K is an LQR gain designed
+on the coupled linearization (:mod:`boomdyn.control.design`); the actuators are
+:class:`boomdyn.control.actuators.Actuators` (rate and position limits, engine lag),
+integrated as the controller's own states.
 
 With the EB static, l is locked: its term is constant (zero at the trimmed extension), and the
 thrust term in ``l - l_trim`` pushes the receiver along the boom until the EB slides back when a
@@ -21,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from boomdyn.control.actuators import RECEIVER_CHANNELS, STATE_NAMES, Actuators
+from boomdyn.sim.feedback import checked_form, feedback_derivatives
 
 
 @dataclass
@@ -50,34 +53,20 @@ class StationKeeping:
             [float(s.get(c, a)) for c, a in zip(RECEIVER_CHANNELS, self.a_trim, strict=True)]
         )
 
-    def command(self, x, m) -> np.ndarray:
-        """Actuator commands (4,) [rad, N] before limits."""
-        e = np.concatenate((np.asarray(m.q) - self.q_trim, m.v, np.asarray(x) - self.a_trim))
-        return self.a_trim - self.K @ e
-
     def derivatives(self, t, x, m) -> np.ndarray:
-        return self.actuators.derivatives(x, self.command(x, m))
+        """The actuators' rates: the law of :mod:`boomdyn.sim.feedback` on this controller's
+        form (the same kernel the compiled right-hand side runs)."""
+        form = checked_form(self.feedback_form(), self.name, len(self.a_trim))
+        return feedback_derivatives(form, m.q, m.v, x)
 
     def output(self, t, x, m) -> dict:
         return {c: float(v) for c, v in zip(RECEIVER_CHANNELS, x, strict=True)}
 
     def feedback_form(self) -> tuple:
-        """This controller as data, for the compiled right-hand side (protocol
-        ``ContinuousController.feedback_form``): (K, q_ref, a_ref, bandwidth, lo, hi, rate)
-        with x' = clip(bw (clip(a_ref - K [q - q_ref, v, x - a_ref], lo, hi) - x), -rate,
-        rate), the same law as :meth:`derivatives` (the engine's ``(cmd - T) / tau`` as a
-        bandwidth 1/tau without a rate limit)."""
-        act = self.actuators
-        lim = np.asarray(act.limits, dtype=float)
-        return (
-            np.ascontiguousarray(self.K, dtype=float),
-            np.ascontiguousarray(self.q_trim, dtype=float),
-            np.ascontiguousarray(self.a_trim, dtype=float),
-            np.array([act.bandwidth] * 3 + [1.0 / act.engine_lag]),
-            np.r_[-lim, 0.0],
-            np.r_[lim, act.thrust_max],
-            np.r_[np.asarray(act.rates, dtype=float), np.inf],
-        )
+        """This controller as data (:mod:`boomdyn.sim.feedback`): the gain on ``[q - q_trim,
+        v, a - a_trim]``, the trim as references, the actuators' law, the channels its states
+        drive."""
+        return (self.K, self.q_trim, self.a_trim, *self.actuators.law(), RECEIVER_CHANNELS)
 
 
 __all__ = ["StationKeeping"]

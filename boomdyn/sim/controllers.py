@@ -496,37 +496,31 @@ class ControlSystem:
         self.sizes = [p.n for p in self.generic_plugs]
         self.n_states = sum(self.sizes)
         self.state_keys = [p.name for p in self.generic_plugs]
-        self.feedback = self._feedback(limits)
 
-    def _feedback(self, limits):
-        """The continuous controllers as data for the compiled right-hand side, or None: one
-        controller that offers ``feedback_form()`` (checked: finite gains and shapes), sets its
-        commands (does not add to them) and whose commands are its states in order. Returns
-        (K, q_ref, a_ref, bw, lo, hi, rate, channel index, channel lo, channel hi)."""
+    def feedback(self):
+        """(the continuous controller as data for the compiled right-hand side, None) or (None,
+        why not: one phrase). Only one controller that offers ``feedback_form()`` where its
+        class defines its law (:func:`boomdyn.sim.feedback.defines_its_own_law`) and that sets
+        its commands (does not add to them); the form is checked
+        (:func:`boomdyn.sim.feedback.checked_form`: PluginError naming the controller)."""
+        from boomdyn.sim.feedback import checked_form, defines_its_own_law
+
+        if not self.generic_plugs:
+            return None, "no continuous controller"
         if len(self.generic_plugs) != 1:
-            return None
+            return None, "more than one continuous controller"
         p = self.generic_plugs[0]
-        form = getattr(p.c, "feedback_form", None)
-        if form is None or p.adds or p.n == 0:
-            return None
+        if getattr(p.c, "feedback_form", None) is None:
+            return None, f"{p.who} has no feedback_form"
+        if not defines_its_own_law(p.c):
+            return None, f"{p.who} overrides its law but not its feedback_form"
+        if p.adds:
+            return None, f"{p.who} adds to its channels"
         got = _call(p, "feedback_form", 0.0)
-        n = p.n
-        shapes = ((n, 12 + n), (6,), (n,), (n,), (n,), (n,), (n,))
-        try:
-            arrays = [np.ascontiguousarray(a, dtype=float) for a in got]
-        except (TypeError, ValueError):
-            arrays = []
-        if len(arrays) != 7 or any(a.shape != sh for a, sh in zip(arrays, shapes, strict=True)):
-            raise PluginError(f"{p.who}: feedback_form must give arrays of shapes {shapes}")
-        if not all(np.all(np.isfinite(a)) for a in arrays[:6]):
-            raise PluginError(f"{p.who}: feedback_form has non-finite gains or limits")
-        chans = list(p.commands)
-        if len(chans) != n:
-            return None
-        idx = np.array([CHANNELS.index(ch) for ch in chans], dtype=np.int64)
-        clo = np.array([limits[ch].lo for ch in chans], dtype=float)
-        chi = np.array([limits[ch].hi for ch in chans], dtype=float)
-        return (*arrays, idx, clo, chi)
+        form = checked_form(got, p.who, p.n, self.limits)
+        if {CHANNELS[i] for i in form[7]} != set(p.commands):
+            raise PluginError(f"{p.who}: feedback_form's channels are not its commands")
+        return form, None
 
     def inputs_at(self, t: float):
         """Inputs at time t from the sampled holds (one reused object: read it before the next

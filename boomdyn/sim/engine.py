@@ -48,6 +48,7 @@ from boomdyn.numerics.integrators import (
     _right_hand_side,
 )
 from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
+from boomdyn.sim.feedback import NO_FEEDBACK, _feedback_dy, _feedback_out
 from boomdyn.sim.hybrid import _guard, _hermite_positive
 
 # the extension's C functions, for numba (bound by __boomdyn_jit_globals__ when a kernel here
@@ -132,39 +133,6 @@ def _held(HI, HD, t, u):
     for j in range(HI.shape[0]):
         d = HD[j, 0] + HD[j, 1] * (t - HD[j, 2])
         u[HI[j]] = HD[j, 4] if d > HD[j, 4] else (HD[j, 3] if d < HD[j, 3] else d)
-
-
-@njit
-@borrowing
-def _feedback_out(FB, y, u):
-    """A continuous feedback controller's outputs (its states y[12:], within the channels'
-    limits) into the inputs u (``ControlSystem.with_continuous``)."""
-    idx, clo, chi = FB[7], FB[8], FB[9]
-    for i in range(idx.shape[0]):
-        x = y[12 + i]
-        u[idx[i]] = chi[i] if x > chi[i] else (clo[i] if x < clo[i] else x)
-
-
-@njit
-@borrowing
-def _feedback_dy(FB, y, dy):
-    """Its state derivatives into dy[12:] (``feedback_form``: x' = clip(bw (clip(a_ref - K [q
-    - q_ref, v, x - a_ref], lo, hi) - x), -rate, rate), the station-keeping autopilot's
-    actuators and engine)."""
-    K, q_ref, a_ref, bw, lo, hi, rate = FB[0], FB[1], FB[2], FB[3], FB[4], FB[5], FB[6]
-    n = a_ref.shape[0]
-    for i in range(n):
-        c = 0.0
-        for j in range(6):
-            c += K[i, j] * (y[j] - q_ref[j])
-        for j in range(6, 12):
-            c += K[i, j] * y[j]
-        for j in range(n):
-            c += K[i, 12 + j] * (y[12 + j] - a_ref[j])
-        c = a_ref[i] - c
-        c = hi[i] if c > hi[i] else (lo[i] if c < lo[i] else c)
-        d = bw[i] * (c - y[12 + i])
-        dy[12 + i] = rate[i] if d > rate[i] else (-rate[i] if d < -rate[i] else d)
 
 
 @njit
@@ -432,25 +400,33 @@ def kernels(compiled: bool) -> dict:
 _NOTICED: list = []
 
 
+def numba_compiling() -> bool:
+    """Whether another thread holds numba's compiler lock now (it compiles, or loads a function
+    from its cache: a fraction of a second)."""
+    try:
+        from numba.core.compiler_lock import global_compiler_lock
+    except ImportError:
+        return False
+    lock = getattr(global_compiler_lock, "_lock", None)
+    if lock is None or lock.acquire(blocking=False):
+        if lock is not None:
+            lock.release()
+        return False
+    return True
+
+
 @contextlib.contextmanager
-def first_compiled_run(loops, after: float = 10.0):
-    """Around a process's first compiled run: if numba is compiling its loops (a miss of
-    numba's cache: the first run after an install or an edit of the sources; later runs load
-    them) and the run is still going after ``after`` [s], one line on stderr says so, then
-    one every 30 s."""
+def first_compiled_run(loops, after: float = 10.0, compiling=numba_compiling):
+    """Around a process's first compiled run: while numba compiles its loops (the first run
+    after an install or an edit of the sources; later runs load them from numba's cache), a
+    line on stderr after ``after`` [s], then one every 30 s, as long as it compiles."""
     if _NOTICED or not getattr(loops, "compiled", False):
         yield
         return
     _NOTICED.append(True)
-    kernels = [*loops.k.values(), _sample_loop]
-
-    def misses() -> int:  # numba counts a miss of its cache before it compiles
-        return sum(sum(getattr(d, "_cache_misses", {}).values()) for d in kernels)
-
-    before = misses()
     what = "boomdyn: compiling the simulator's loops"
     expect = "numba; once after an install, 1-2 min; then cached"
-    with heartbeat(what, expect, after=after, when=lambda: misses() > before):
+    with heartbeat(what, expect, after=after, when=compiling):
         yield
 
 
@@ -492,13 +468,6 @@ def fast_path_reason(be, inputs) -> str | None:
     return None
 
 
-#: no feedback controller (the same types as one's, never read)
-_NO_FEEDBACK = (
-    np.zeros((0, 12)), np.zeros(6), *(np.zeros(0) for _ in range(5)), np.zeros(0, np.int64),
-    np.zeros(0), np.zeros(0),
-)  # fmt: skip
-
-
 def bound_arguments(be, inputs, feedback=None):
     """(context, wind, W) of backend ``be`` with ``inputs`` for the compiled loops: W the
     workspace :func:`_fast_rhs` reads; it holds the context's address, valid while the context
@@ -521,7 +490,7 @@ def bound_arguments(be, inputs, feedback=None):
     return ctx, wind is not None, (
         h.ip, h.il, h.perm, address, h.qp, h.vp, h.tau, h.zero6, h.ddq, h.Minv,
         *h.kin_views, h.X, inputs.u, *h.aero_consts, G, h.buf, *h.fext6, h.p_TN_T, h.K,
-        h.PWV, h.r_R, *terms, feedback if feedback is not None else _NO_FEEDBACK,
+        h.PWV, h.r_R, *terms, feedback if feedback is not None else NO_FEEDBACK,
     )  # fmt: skip
 
 
@@ -532,6 +501,15 @@ def _holds(holds):
     HI = np.array([h.index for h in holds], dtype=np.int64)
     HD = np.array([(h.d_k, h.r_k, h.t_k, h.lo, h.hi) for h in holds], dtype=float)
     return HI, HD
+
+
+class _Probe:
+    """The workspace of the loops run as Python for a probe: ``rhs`` only."""
+
+    __slots__ = ("rhs",)
+
+    def __init__(self, rhs):
+        self.rhs = rhs
 
 
 class _Loads:
@@ -561,10 +539,16 @@ class RunLoops(Loops):
     itself). ``mode_of()`` gives the run's EB mode, ``holds`` its sampled holds (compiled: the
     held commands slew inside the right-hand side); ``cache`` is the run's last-evaluation
     cache (t, y, dy, F12x), which the compiled loops leave as the last right-hand side;
-    ``python``: why the loops must run as Python (a phrase), or None."""
+    ``python``: why the loops must run as Python (a phrase), or None; ``feedback``: a
+    continuous controller's form (:mod:`boomdyn.sim.feedback`); ``probe``: the run's right-hand
+    side without the cache, for the switching function's probes and root search as Python."""
 
-    def __init__(self, plant, inputs, rhs, mode_of, cache, holds=(), python=None, feedback=None):
+    def __init__(
+        self, plant, inputs, rhs, mode_of, cache, holds=(), python=None, feedback=None,
+        probe=None,
+    ):  # fmt: skip
         super().__init__(rhs)
+        self._probe = _Probe(probe or rhs)  # as Python: the probes' right-hand side
         be = plant.impl
         bound = None
         if not python and plant.rhs is getattr(be, "_rhs", None):
@@ -613,12 +597,17 @@ class RunLoops(Loops):
         S = (static, direction, float(fr.F0), float(fr.Fk), HI, HD, self.wind, self.feedback)
         return S, self.W
 
+    def probe_frame(self, solver):
+        """(S, W) for a probe: as :meth:`frame`, W without the run's cache when as Python."""
+        S, W = self.frame(solver)
+        return S, (W if self.compiled else self._probe)
+
     def stages_done(self, solver, t, y, dy, f12x, calls) -> None:
         if not self.compiled:  # the Python right-hand side counted and cached itself
             return
         self.be.calls += calls
         c = self.cache
-        c["f12x"], c["t"] = f12x, t
+        c["f12x"], c["t"], c["mode"] = f12x, t, self.mode_of()
         c["y"][:] = y
         c["dy"][:] = dy
 
@@ -642,7 +631,7 @@ class RunLoops(Loops):
 
     def f12x(self, solver, t, y) -> float:
         """F12x [N] of a fresh right-hand side at (t, y); the run's cache is left alone."""
-        S, W = self.frame(solver)
+        S, W = self.probe_frame(solver)
         f12x = self.k["rhs"](S, W, y, np.empty(len(y)), float(t))
         if self.compiled:
             self.be.calls += 1
@@ -654,7 +643,7 @@ class RunLoops(Loops):
         if type(dense) is not Dense:
             Y = [dense(t) for t in ts]
             return Y, [self.f12x(solver, t, y) for t, y in zip(ts, Y, strict=True)]
-        S, W = self.frame(solver)
+        S, W = self.probe_frame(solver)
         T = np.array(ts, dtype=float)
         n = dense.y_old.shape[0]
         Y, f12x = np.empty((len(T), n)), np.empty(len(T))
@@ -670,7 +659,7 @@ class RunLoops(Loops):
         interpolant than DOP853's (the caller's :func:`~boomdyn.numerics.roots.brent`)."""
         if type(dense) is not Dense:
             return None
-        S, W = self.frame(solver)
+        S, W = self.probe_frame(solver)
         n = dense.y_old.shape[0]
         Sg = (S, float(F0))
         Wg = (W, dense.F, dense.y_old, float(dense.t_old), float(dense.h), np.empty(n),
@@ -741,7 +730,7 @@ class FusedSteps:
         if self.loops.compiled:
             self.loops.be.calls += calls
             if iv[11]:  # the last right-hand side's (t, F12x)
-                c["t"], c["f12x"] = float(tv[14]), float(tv[15])
+                c["t"], c["f12x"], c["mode"] = float(tv[14]), float(tv[15]), self.loops.mode_of()
         if n or status == 1:  # committed to the last step taken, as Dop853.step leaves it
             solver.h_previous, solver.y_old, solver._dense = float(tv[12]), self.y_old.copy(), None
             solver.t_old, solver.t, solver.h_abs = float(tv[11]), float(tv[0]), float(tv[1])

@@ -235,7 +235,7 @@ def assemble(plant, samples, inputs, events, status, message, nfev, states=(), l
     t, Y, controls = samples.arrays()
     modes = samples.mode
     n = len(t)
-    nl, f12x, p = _loads_at_samples(plant, t, Y, modes, controls, inputs)
+    nl, f12x, p = _loads_at_samples(plant, t, Y, modes, controls, inputs, loops)
     u = u_from_qdot_many(Y[:, :6], Y[:, 6:12]) if n else np.zeros((0, 6))
     per, k = {}, 12
     for name, size in states:
@@ -277,14 +277,15 @@ def _loads_each(impl, t, Y, modes, controls, inputs, nl, f12x, p) -> np.ndarray:
     return ok
 
 
-def _loads_at_samples(plant, t, Y, modes, controls, inputs):
+def _loads_at_samples(plant, t, Y, modes, controls, inputs, loops=""):
     """Nozzle loads, F12x and receiver positions at the samples (NaN loads where the plant
     cannot be evaluated: a failed state; the trajectory stays), in one pass of the backend's
-    optional ``loads_at`` (Pinocchio's: no output object per sample), else sample by sample."""
+    optional ``loads_at`` (Pinocchio's: no output object per sample), else sample by sample (so
+    too for a run whose loops ran as Python: ``loops``, its ``SimResult.loops``)."""
     n = len(t)
     nl, f12x, p = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
     calls = plant.calls
-    loads_at = getattr(plant.impl, "loads_at", None)
+    loads_at = None if loops.startswith("python") else getattr(plant.impl, "loads_at", None)
     if loads_at is not None:
         ok = loads_at(t, Y, modes, controls, inputs.copy(), nl, f12x, p)
     else:

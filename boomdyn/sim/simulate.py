@@ -437,7 +437,8 @@ class _Run:
         """The run's loops (:class:`boomdyn.sim.engine.RunLoops`: compiled where the fast
         right-hand side stands in for the plant's, else as Python around the run's right-hand
         side below) and ``fun(t, y)`` (the first step's size, a segment's first f). Both keep
-        (t, y, f12x, dy) of the last right-hand side in the run's cache."""
+        (t, y, mode, f12x, dy) of the last right-hand side of a step in the run's cache; the
+        switching function's probes and root search leave it alone."""
         from boomdyn.sim.engine import RunLoops
 
         plant, controls, cache = self.plant, self.controls, self.cache
@@ -445,16 +446,19 @@ class _Run:
         cache["y"], cache["dy"] = y_buf, dy_buf
         inputs_at, generic = controls.inputs_at, bool(controls.generic)
 
-        def rhs(S, tt, yy, dy):
+        def probe(S, tt, yy, dy):  # a right-hand side that leaves the cache alone
             # no finiteness check here (5 us a call): a non-finite stage makes the step's error
             # norm non-finite, and the step fails with that message
             if generic:  # the continuous controllers' states after the plant's 12
                 inp = controls.with_continuous(tt, yy, self.mode)
                 f = plant.rhs(tt, yy[:12], self.mode, inp, dy[:12])
                 controls.derivatives(tt, yy, self.mode, dy)
-            else:
-                f = plant.rhs(tt, yy, self.mode, inputs_at(tt), dy)
-            cache["f12x"], cache["t"] = f, tt
+                return f
+            return plant.rhs(tt, yy, self.mode, inputs_at(tt), dy)
+
+        def rhs(S, tt, yy, dy):
+            f = probe(S, tt, yy, dy)
+            cache["f12x"], cache["t"], cache["mode"] = f, tt, self.mode
             y_buf[:] = yy
             dy_buf[:] = dy
             return f
@@ -464,21 +468,22 @@ class _Run:
             return out
 
         self.fun = fun
-        feedback = controls.feedback
-        python = (
-            "asked for (SimOptions.loops)" if self.opt.loops == "python"
-            else "a continuous controller in Python (no feedback_form)"
-            if generic and feedback is None else None
-        )  # fmt: skip
+        feedback, python = None, None
+        if self.opt.loops == "python":
+            python = "asked for (SimOptions.loops)"
+        elif generic:
+            feedback, why = controls.feedback()
+            python = None if feedback is not None else f"a continuous controller in Python: {why}"
         self.loops = RunLoops(
             plant, controls.held, rhs, lambda: self.mode, cache, controls.holds, python,
-            feedback,
+            feedback, probe,
         )  # fmt: skip
 
     def cached_at(self, t, y) -> bool:
-        """Whether the last right-hand side was evaluated at (t, y) (the same numbers)."""
+        """Whether the last right-hand side was evaluated at (t, y) in the current mode (the
+        same numbers)."""
         c = self.cache
-        return c.get("t") == t and _same(c["y"], y)
+        return c.get("t") == t and c.get("mode") is self.mode and _same(c["y"], y)
 
     def f12x_at(self, t, y):
         if self.cached_at(t, y):
