@@ -30,6 +30,12 @@ MIN_STEP = 1e-10
 
 
 @njit
+def min_step_at(t):
+    """The smallest step from time t [s]: ten ulps of t, at least :data:`MIN_STEP`."""
+    return max(10.0 * abs(np.nextafter(t, np.inf) - t), MIN_STEP)
+
+
+@njit
 def _stage_state(y, K, a, s, h, out):
     """out = y + h * sum_{j < s} a[j] K[j]."""
     n = y.shape[0]
@@ -416,7 +422,7 @@ class Dop853:
             self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
             return None
         t, y = self.t, self.y
-        min_step = max(10 * abs(math.nextafter(t, math.inf) - t), MIN_STEP)
+        min_step = min_step_at(t)
         h_abs = max(self.h_abs, min_step)
         code, t_new, h, h_abs, y_new, f_new = self.loops.attempts(self, t, y, h_abs, min_step)
         if code != ACCEPTED:
@@ -432,7 +438,7 @@ class Dop853:
     def failure_message(code, t, h_abs) -> str:
         """Why attempts from t failed (COLLAPSED or NON_FINITE; h_abs: the last attempt's)."""
         if code == COLLAPSED:
-            min_step = max(10 * abs(math.nextafter(t, math.inf) - t), MIN_STEP)
+            min_step = min_step_at(t)
             return (
                 f"step size collapsed below {min_step:.0e} s at t = {t:.9g} s (a singularity, "
                 "or a right-hand side discontinuous in time, e.g. a controller's output "

@@ -25,6 +25,7 @@ import numpy as np
 from boomdyn.base.jit import njit
 from boomdyn.dynamics.kinematics import COORDINATES
 from boomdyn.numerics.integrators import all_finite
+from boomdyn.sim.engine import hold_value
 from boomdyn.sim.protocols import (
     CHANNELS,
     COMMAND_KINDS,
@@ -84,8 +85,7 @@ class ChannelHold:
         self.lo, self.hi, self.t_arrive = limit.lo, limit.hi, math.inf
 
     def value(self, t: float) -> float:
-        d = self.d_k + self.r_k * (t - self.t_k)
-        return self.hi if d > self.hi else (self.lo if d < self.lo else d)
+        return hold_value(self.d_k, self.r_k, self.t_k, self.lo, self.hi, t)
 
     def command_rate(self, t: float, rate: float) -> None:
         lim = self.limit
@@ -527,9 +527,8 @@ class ControlSystem:
         call). The generic continuous controllers' outputs are set by :meth:`continuous`."""
         held = self.held
         u = held.u
-        for h in self.holds:  # ChannelHold.value, inlined: this runs at every right-hand side
-            d = h.d_k + h.r_k * (t - h.t_k)
-            u[h.index] = h.hi if d > h.hi else (h.lo if d < h.lo else d)
+        for h in self.holds:
+            u[h.index] = h.value(t)
         return held
 
     def arrive(self, t: float) -> None:

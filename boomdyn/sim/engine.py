@@ -40,16 +40,16 @@ from boomdyn.numerics import integrators as _I
 from boomdyn.numerics import roots as _R
 from boomdyn.numerics.integrators import (
     ACCEPTED,
-    MIN_STEP,
     Dense,
     Loops,
     _dense_eval,
     _grid_needs_dense,
     _right_hand_side,
+    min_step_at,
 )
 from boomdyn.sim.aerosource import _coupled_kernel, _coupled_kernel_fused
 from boomdyn.sim.feedback import NO_FEEDBACK, _feedback_dy, _feedback_out
-from boomdyn.sim.hybrid import _guard, _hermite_positive
+from boomdyn.sim.hybrid import _guard, _hermite_positive, g_switch
 
 # the extension's C functions, for numba (bound by __boomdyn_jit_globals__ when a kernel here
 # is compiled); never called from Python
@@ -124,15 +124,28 @@ def _assemble_dy(y, a, perm, static, dy):
         dy[8] = 0.0
 
 
+@njit
+def eb_friction(direction, F0, Fk, u6):
+    """The moving EB's joint force [N] (paper Eq. 14): breakaway F0 against the sliding
+    direction and the viscous Fk u6."""
+    return -direction * F0 - Fk * u6
+
+
 # ------------------------------------------------------------------ the fast right-hand side
+@njit
+def hold_value(d_k, r_k, t_k, lo, hi, t):
+    """A held command at t: d_k slewing at r_k since t_k, within [lo, hi]."""
+    d = d_k + r_k * (t - t_k)
+    return hi if d > hi else (lo if d < lo else d)
+
+
 @njit
 @borrowing
 def _held(HI, HD, t, u):
     """The held commands at t into u (``ControlSystem.inputs_at``): hold j writes channel HI[j],
     clip(d_k + r_k (t - t_k), lo, hi) with HD[j] = (d_k, r_k, t_k, lo, hi)."""
     for j in range(HI.shape[0]):
-        d = HD[j, 0] + HD[j, 1] * (t - HD[j, 2])
-        u[HI[j]] = HD[j, 4] if d > HD[j, 4] else (HD[j, 3] if d < HD[j, 3] else d)
+        u[HI[j]] = hold_value(HD[j, 0], HD[j, 1], HD[j, 2], HD[j, 3], HD[j, 4], t)
 
 
 @njit
@@ -169,7 +182,7 @@ def _fast_rhs(S, W, y, dy, t):
         bd_minv(ctx, qp.ctypes.data)
         f12 = -_assemble_static(y, ddq, Minv, perm, il, dy)
     else:
-        tau_l = -direction * F0 - Fk * vp[il]
+        tau_l = eb_friction(direction, F0, Fk, vp[il])
         tau[il] = tau_l
         bd_aba(ctx, qp.ctypes.data, vp.ctypes.data, tau.ctypes.data)
         _assemble_dy(y, ddq, perm, False, dy)
@@ -188,9 +201,7 @@ def _switching_at(S, W, x):
     Wr, F, y_old, t_old, h, yk, dy = W
     _dense_eval(F, y_old, (x - t_old) / h, yk)
     f12 = _right_hand_side(Sr, Wr, yk, dy, x)
-    if Sr[0]:
-        return F0g - abs(f12)
-    return Sr[1] * yk[6 + I_L]
+    return g_switch(Sr[0], Sr[1], F0g, yk[6 + I_L], f12)
 
 
 def _probe_loop(S, W, T, F, y_old, t_old, h, Yk, f12, dy):
@@ -265,7 +276,7 @@ def _steps_loop(
         t = tv[0]
         if t >= t_bound:  # the segment's end: the caller's
             break
-        min_step = max(10.0 * abs(np.nextafter(t, np.inf) - t), MIN_STEP)
+        min_step = min_step_at(t)
         h_abs = max(tv[1], min_step)
         code = _attempts_loop(
             S, W, y, f, t, h_abs, t_bound, min_step, exponent, True, E5, E3, E5, rtol, atol,
@@ -300,7 +311,7 @@ def _steps_loop(
             break
         g_new = g_old
         if sw_kind:
-            g_new = F0g - abs(f12) if sw_kind == 1 else s * y[6 + I_L]
+            g_new = g_switch(sw_kind == 1, s, F0g, y[6 + I_L], f12)
             if g_old > 0.0:
                 if g_new <= 0.0:
                     break

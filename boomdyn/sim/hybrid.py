@@ -108,15 +108,21 @@ class Guards:
         return None
 
 
+@njit
+def g_switch(static, direction, F0, u6, f12x):
+    """The switching function (paper section 2.3), positive while the mode holds: F0 - |F12x|
+    when the EB is static, direction u6 when it moves."""
+    return F0 - abs(f12x) if static else direction * u6
+
+
 def switching_function(eb_mode: str, F0: float):
-    """g(mode, y, f12x): positive while the mode holds (None for the always-static model)."""
+    """g(mode, y, f12x): :func:`g_switch` in mode ``mode`` (None for the always-static model)."""
 
     def g(mode, y, f12x):
         if eb_mode == "static":
             return None
-        if mode[0] == "static":
-            return F0 - abs(f12x)
-        return mode[1] * y[6 + I_L]
+        static = mode[0] == "static"
+        return g_switch(static, 0.0 if static else float(mode[1]), F0, float(y[6 + I_L]), f12x)
 
     return g
 

@@ -26,7 +26,7 @@ from boomdyn.dynamics.coupled import (
 )
 from boomdyn.dynamics.kinematics import I_L, receiver_pose_T
 from boomdyn.sim import engine
-from boomdyn.sim.engine import _assemble_dy, _assemble_static, _split
+from boomdyn.sim.engine import _assemble_dy, _assemble_static, _split, eb_friction
 from boomdyn.sim.protocols import CHANNELS
 from boomdyn.sim.result import _loads_each
 
@@ -175,7 +175,7 @@ def _make_rhs(be: PinocchioBackend):
             minv(M, D, qp)
             return -assemble_static(y, ddq, Minv, perm, il, dy)
         fr = model.friction
-        tau[il] = tau_l = -mode[1] * fr.F0 - fr.Fk * vp[il]  # paper Eq. 14
+        tau[il] = tau_l = eb_friction(mode[1], fr.F0, fr.Fk, vp[il])  # paper Eq. 14
         aba(M, D, qp, vp, tau, fext)
         assemble(y, ddq, perm, False, dy)
         return -tau_l
