@@ -83,14 +83,22 @@ def _static_combine(a, Minv, il):
 
 @njit
 def _loads_kernel(R_TB, R_TR, F23_R, f12_B, out):
-    """out[0:3] nozzle load in S_B = -R_TB^T R_TR F23_R; out[3:6] = F12 in S_B."""
+    """out[0:3] nozzle load in S_B (:func:`nozzle_load_into`); out[3:6] = F12 in S_B."""
+    nozzle_load_into(R_TB, R_TR, F23_R, out)
+    for i in range(3):
+        out[3 + i] = f12_B[i]
+
+
+@njit
+def nozzle_load_into(R_TB, R_TR, F23_R, out):
+    """out[0:3] = the nozzle load in S_B, -R_TB^T R_TR F23_R (F23_R: the receiver's spherical
+    joint wrench's force on the boom, in S_R; conventions.md)."""
     for i in range(3):
         t = 0.0
         for k in range(3):
             Rk = R_TB[0, i] * R_TR[0, k] + R_TB[1, i] * R_TR[1, k] + R_TB[2, i] * R_TR[2, k]
             t += Rk * F23_R[k]
         out[i] = -t
-        out[3 + i] = f12_B[i]
 
 
 @njit

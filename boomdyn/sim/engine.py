@@ -34,7 +34,7 @@ import numpy as np
 from boomdyn.base import jit
 from boomdyn.base.heartbeat import heartbeat
 from boomdyn.base.jit import borrowing, njit
-from boomdyn.dynamics.coupled import _static_combine
+from boomdyn.dynamics.coupled import _static_combine, nozzle_load_into
 from boomdyn.dynamics.kinematics import I_L
 from boomdyn.numerics import integrators as _I
 from boomdyn.numerics import roots as _R
@@ -99,14 +99,10 @@ def _assemble_static(y, a, Minv, perm, il, dy):
 
 @njit
 def _sample_out(R_TB, R_TR, F23_R, f12_B, p_TN_T, p_NR_R, k, nl, f12x, p):
-    """Row k of the sample loads after an RNEA: nozzle load ``-R_TB^T R_TR F23_R`` in S_B (as
-    ``coupled._loads_kernel``), F12x, and the receiver centre of mass ``p_TN_T + R_TR p_NR_R``."""
-    for i in range(3):
-        acc = 0.0
-        for j in range(3):
-            Rk = R_TB[0, i] * R_TR[0, j] + R_TB[1, i] * R_TR[1, j] + R_TB[2, i] * R_TR[2, j]
-            acc += Rk * F23_R[j]
-        nl[k, i] = -acc
+    """Row k of the sample loads after an RNEA: the nozzle load in S_B
+    (``coupled.nozzle_load_into``), F12x, and the receiver centre of mass ``p_TN_T + R_TR
+    p_NR_R``."""
+    nozzle_load_into(R_TB, R_TR, F23_R, nl[k])
     f12x[k] = f12_B[0]
     x, y, z = p_NR_R[0], p_NR_R[1], p_NR_R[2]
     for i in range(3):
