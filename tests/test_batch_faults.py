@@ -436,7 +436,7 @@ def test_huge_choice_weights_do_not_overflow():
         camp("[0.0, 0.0]")
 
 
-SINGULAR = re.compile(r"\b1 (cases|samples|arms|runs|workers)\b")
+SINGULAR = re.compile(r"(?<![\d.])1 (cases|samples|arms|runs|workers)\b")  # not "1.1 samples/s"
 
 
 def test_one_case_and_one_sample_are_singular(tmp_path):
