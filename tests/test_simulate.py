@@ -142,3 +142,15 @@ def test_csv_contract_columns():
     r = simulate(Plant(m), _disturbed(), 0.1)
     header = r.to_csv().splitlines()[0].split(",")
     assert tuple(header[:23]) == r.CSV_COLUMNS
+
+
+def test_a_horizon_between_grid_samples_ends_with_a_sample_at_the_horizon(system, tr):
+    """The result ends at the horizon whatever the output step (it used to end at the last
+    grid sample before it), and an output step longer than the horizon gives both ends."""
+    for T, dt in ((1.0001, 0.003), (0.05, 0.1)):
+        r = simulate(
+            system, tr.y0, T, inputs=tr.inputs, envelope=system.config.envelope,
+            options=SimOptions(output_dt=dt),
+        )  # fmt: skip
+        assert r.status == "completed" and r.t[-1] == T and r.t[0] == 0.0
+        assert np.all(np.diff(r.t) > 0) and len(r.t) == int(T / dt) + 2

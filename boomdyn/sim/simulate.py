@@ -314,6 +314,7 @@ def simulate(
             while run.status == "completed" and run.t < t_final:
                 run.sample_controllers()
                 run.integrate_segment()
+        run.record_the_end()
     except _Failure as exc:
         run.fail(str(exc))
     except PluginError as exc:  # a controller or a wind source: the message names it
@@ -599,6 +600,13 @@ class _Run:
                 yk = dense(tk)
             self.add_sample(tk, yk)
             self.next_k += 1
+
+    def record_the_end(self) -> None:
+        """A run that reached its horizon between two grid samples (a horizon that is no
+        multiple of the output step) ends with a sample at the horizon too."""
+        samples = self.samples
+        if self.status == "completed" and samples.n and samples.t[samples.n - 1] < self.t:
+            self.add_sample(self.t, self.y)
 
     def add_sample(self, tk, yk):
         # the holds change later: keep the values now
