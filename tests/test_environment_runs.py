@@ -18,7 +18,6 @@ from boomdyn.study.scenario import load_scenario, parse_case
 HORIZON = 2.0  # s: long enough for the gusts to load the boom (the field's scale is ~2.4 s)
 
 
-
 @pytest.fixture(scope="module")
 def trims(system):
     return trim(system, raise_on_failure=True), trim(

@@ -21,8 +21,6 @@ T_BAD = 0.06  # the plug-ins below turn hostile after this time [s]
 HORIZON = 0.15
 
 
-
-
 def _run(system, tr, **kw):
     kw.setdefault("options", SimOptions(output_dt=0.01))
     return simulate(system, tr.y0, HORIZON, inputs=tr.inputs, **kw)

@@ -17,8 +17,6 @@ from boomdyn.base.params import FlightCondition, ReceiverPosition
 DEG = math.pi / 180
 
 
-
-
 def test_cli_trim_json_reproduces_paper():
     """paper section 3: theta ~ 33.7 deg, theta_t ~ 32.1 deg, l ~ 0.92 m, nozzle loads ~ 0."""
     out = subprocess.run(
