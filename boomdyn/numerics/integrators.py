@@ -313,9 +313,7 @@ class Loops:
     into ``dy`` in place."""
 
     compiled = False
-    stages_loop, attempts_loop, dense_loop = (
-        staticmethod(_stages_loop), staticmethod(_attempts_loop), staticmethod(_dense_loop)
-    )  # fmt: skip
+    attempts_loop, dense_loop = staticmethod(_attempts_loop), staticmethod(_dense_loop)
 
     def __init__(self, rhs):
         self.rhs = rhs

@@ -130,7 +130,8 @@ def eb_friction(direction, F0, Fk, u6):
 # ------------------------------------------------------------------ the fast right-hand side
 @njit
 def hold_value(d_k, r_k, t_k, lo, hi, t):
-    """A held command at t: d_k slewing at r_k since t_k, within [lo, hi]."""
+    """A held command at t [s]: d_k (the channel's unit: rad, N) slewing at r_k [unit/s] since
+    t_k [s], within [lo, hi]."""
     d = d_k + r_k * (t - t_k)
     return hi if d > hi else (lo if d < lo else d)
 
@@ -367,14 +368,19 @@ def _instantiate(template, overrides: dict, compiled: bool, borrowing: bool = Fa
 
 
 def _kernels(compiled: bool) -> dict:
-    """The loops of one way to run (see the module docstring): the right-hand side bound is
-    the fast one when ``compiled``, the generic ``W.rhs`` otherwise."""
-    rhs = _fast_rhs if compiled else _right_hand_side
-    inner = {"_right_hand_side": rhs}
-    b = compiled  # inner loops of a compiled entry run without reference counting
+    """The loops of one way to run (see the module docstring). Compiled: instances with the
+    fast right-hand side bound, the inner ones without reference counting, the entries called
+    from Python as numba's dispatchers. As Python: the loops themselves (they call the generic
+    ``W.rhs``), the root search on the switching function; no clean-steps loop (the caller
+    steps one by one)."""
+    if not compiled:
+        root = _instantiate(_R._brent_loop, {"_g": _switching_at}, compiled=False)
+        return dict(attempts=_I._attempts_loop, dense=_I._dense_loop, rhs=_one_rhs,
+                    probes=_probe_loop, root=root, steps=None)  # fmt: skip
+    inner = {"_right_hand_side": _fast_rhs}
 
     def make(template, extra=None, borrow=False):
-        return _instantiate(template, {**inner, **(extra or {})}, compiled, borrow and b)
+        return _instantiate(template, {**inner, **(extra or {})}, True, borrow)
 
     stages = make(_I._stages_loop, borrow=True)
     attempts_in = make(_I._attempts_loop, {"_stages_loop": stages}, borrow=True)
@@ -385,11 +391,10 @@ def _kernels(compiled: bool) -> dict:
         dense=make(_I._dense_loop),
         rhs=make(_one_rhs),
         probes=make(_probe_loop),
-        root=_instantiate(_R._brent_loop, {"_g": switching}, compiled),
+        root=_instantiate(_R._brent_loop, {"_g": switching}, True),
         steps=make(_steps_loop, {"_attempts_loop": attempts_in, "_dense_loop": dense_in}),
     )
-    # called from Python: numba's dispatchers themselves (compiled at their first call)
-    return {k: jit.direct(f) for k, f in entries.items()} if compiled else entries
+    return {k: jit.direct(f) for k, f in entries.items()}
 
 
 _MADE: dict = {}

@@ -111,7 +111,7 @@ class Guards:
 @njit
 def g_switch(static, direction, F0, u6, f12x):
     """The switching function (paper section 2.3), positive while the mode holds: F0 - |F12x|
-    when the EB is static, direction u6 when it moves."""
+    [N] when the EB is static, direction u6 [m/s] when it moves."""
     return F0 - abs(f12x) if static else direction * u6
 
 
