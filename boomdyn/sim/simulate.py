@@ -504,7 +504,6 @@ class _Run:
         self.cache = {}
         self.reuse = False
         self._make_loops(len(y))
-        self.fixed_inputs = not (c.generic or c.holds)  # inputs(t, y) is c.held throughout
         n_grid = int(math.floor(self.t_final / opt.output_dt + 1e-9))
         self.n_grid, self.next_k = n_grid, 0
         self.fused = self._fused_steps()
